@@ -1,0 +1,219 @@
+//! The run-time kernel choice, as named in scenes.
+
+use crate::error::{non_negative, positive};
+use crate::{
+    CubicSpline, Kernel, KernelError, KernelValue, QuarticSpline, QuinticSpline, WendlandC2,
+    WendlandC4, WendlandC6,
+};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
+
+/// A kernel chosen at run time (from a scene file or the command line).
+///
+/// Serde and [`FromStr`] use the names `m4`, `m5`, `m6`, `wendland-c2`,
+/// `wendland-c4`, `wendland-c6`. Evaluate in a loop by dispatching once with
+/// [`KernelKind::dispatch`], which hands the concrete kernel type to generic
+/// code; the per-call methods here validate their arguments and are meant
+/// for set-up and diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum KernelKind {
+    /// Cubic spline M4 ([`CubicSpline`]).
+    #[serde(rename = "m4")]
+    M4,
+    /// Quartic spline M5 ([`QuarticSpline`]).
+    #[serde(rename = "m5")]
+    M5,
+    /// Quintic spline M6 ([`QuinticSpline`]).
+    #[serde(rename = "m6")]
+    M6,
+    /// Wendland C2 ([`WendlandC2`]).
+    #[serde(rename = "wendland-c2")]
+    WendlandC2,
+    /// Wendland C4 ([`WendlandC4`]).
+    #[serde(rename = "wendland-c4")]
+    WendlandC4,
+    /// Wendland C6 ([`WendlandC6`]).
+    #[serde(rename = "wendland-c6")]
+    WendlandC6,
+}
+
+/// Generic code run on the concrete kernel type behind a [`KernelKind`].
+///
+/// `visit` is monomorphised once per kernel, so a loop inside it pays no
+/// dispatch; the `match` happens once, in [`KernelKind::dispatch`].
+pub trait KernelVisitor<const D: usize> {
+    /// What the visit returns.
+    type Output;
+    /// Runs with the concrete kernel.
+    fn visit<K: Kernel<D>>(self, kernel: K) -> Self::Output;
+}
+
+impl KernelKind {
+    /// Every kernel, in the order of the documentation tables.
+    pub const ALL: [KernelKind; 6] = [
+        KernelKind::M4,
+        KernelKind::M5,
+        KernelKind::M6,
+        KernelKind::WendlandC2,
+        KernelKind::WendlandC4,
+        KernelKind::WendlandC6,
+    ];
+
+    /// Calls `visitor` with the concrete kernel type: the one place where the
+    /// run-time choice becomes a compile-time one.
+    pub fn dispatch<const D: usize, V: KernelVisitor<D>>(self, visitor: V) -> V::Output {
+        match self {
+            KernelKind::M4 => visitor.visit(CubicSpline),
+            KernelKind::M5 => visitor.visit(QuarticSpline),
+            KernelKind::M6 => visitor.visit(QuinticSpline),
+            KernelKind::WendlandC2 => visitor.visit(WendlandC2),
+            KernelKind::WendlandC4 => visitor.visit(WendlandC4),
+            KernelKind::WendlandC6 => visitor.visit(WendlandC6),
+        }
+    }
+
+    /// The scene name.
+    pub fn name(self) -> &'static str {
+        self.constants().name
+    }
+
+    /// Support radius in units of h.
+    pub fn support(self) -> f64 {
+        self.constants().support
+    }
+
+    /// Recommended η (Phantom's defaults: M4 1.2, M5 1.1, M6 1.0, C2 1.3,
+    /// C4 1.5, C6 1.6).
+    pub fn default_eta(self) -> f64 {
+        self.constants().eta
+    }
+
+    /// Normalisation σ_d in `dim` dimensions.
+    pub fn sigma(self, dim: usize) -> Result<f64, KernelError> {
+        Ok(self.on_dim(dim, Constants::default())?.sigma)
+    }
+
+    /// Closed form of ∫ r² W dV in units of h², in `dim` dimensions.
+    pub fn second_moment(self, dim: usize) -> Result<f64, KernelError> {
+        Ok(self.on_dim(dim, Constants::default())?.second_moment)
+    }
+
+    /// W, ∂W/∂r and ∂W/∂h at separation `r` ≥ 0 and smoothing length `h` > 0
+    /// in `dim` dimensions, with every argument checked.
+    pub fn evaluate(self, dim: usize, r: f64, h: f64) -> Result<KernelValue, KernelError> {
+        let r = non_negative("r", r)?;
+        let h = positive("h", h)?;
+        self.on_dim(dim, Eval { r, h })
+    }
+
+    /// Mean neighbour number N = V_d (SUPPORT·η)^d implied by `eta` > 0.
+    pub fn neighbour_number(self, dim: usize, eta: f64) -> Result<f64, KernelError> {
+        let eta = positive("eta", eta)?;
+        self.on_dim(dim, Neighbours { eta })
+    }
+
+    /// The η giving `neighbours` > 0 neighbours on average in `dim` dimensions.
+    pub fn eta_for_neighbours(self, dim: usize, neighbours: f64) -> Result<f64, KernelError> {
+        let n = positive("neighbours", neighbours)?;
+        self.on_dim(dim, EtaFor { n })
+    }
+
+    /// Runs a visitor that exists for every dimension with a run-time `dim`.
+    fn on_dim<O, V>(self, dim: usize, v: V) -> Result<O, KernelError>
+    where
+        V: KernelVisitor<1, Output = O>
+            + KernelVisitor<2, Output = O>
+            + KernelVisitor<3, Output = O>,
+    {
+        match dim {
+            1 => Ok(self.dispatch::<1, V>(v)),
+            2 => Ok(self.dispatch::<2, V>(v)),
+            3 => Ok(self.dispatch::<3, V>(v)),
+            _ => Err(KernelError::InvalidDimension { dim }),
+        }
+    }
+
+    /// The dimension-independent constants (taken from the 1-D impl, which
+    /// shares them with 2-D and 3-D).
+    fn constants(self) -> Constants {
+        self.dispatch::<1, _>(Constants::default())
+    }
+}
+
+/// Visitor collecting a kernel's constants.
+#[derive(Default)]
+struct Constants {
+    name: &'static str,
+    support: f64,
+    eta: f64,
+    sigma: f64,
+    second_moment: f64,
+}
+
+impl<const D: usize> KernelVisitor<D> for Constants {
+    type Output = Constants;
+    fn visit<K: Kernel<D>>(self, _: K) -> Constants {
+        Constants {
+            name: K::NAME,
+            support: K::SUPPORT,
+            eta: K::DEFAULT_ETA,
+            sigma: K::SIGMA,
+            second_moment: K::SECOND_MOMENT,
+        }
+    }
+}
+
+struct Eval {
+    r: f64,
+    h: f64,
+}
+
+impl<const D: usize> KernelVisitor<D> for Eval {
+    type Output = KernelValue;
+    fn visit<K: Kernel<D>>(self, k: K) -> KernelValue {
+        k.eval(self.r, self.h)
+    }
+}
+
+struct Neighbours {
+    eta: f64,
+}
+
+impl<const D: usize> KernelVisitor<D> for Neighbours {
+    type Output = f64;
+    fn visit<K: Kernel<D>>(self, k: K) -> f64 {
+        k.neighbour_number(self.eta)
+    }
+}
+
+struct EtaFor {
+    n: f64,
+}
+
+impl<const D: usize> KernelVisitor<D> for EtaFor {
+    type Output = f64;
+    fn visit<K: Kernel<D>>(self, k: K) -> f64 {
+        k.eta_for_neighbours(self.n)
+    }
+}
+
+impl fmt::Display for KernelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for KernelKind {
+    type Err = KernelError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        KernelKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| KernelError::UnknownKernel {
+                name: s.to_owned(),
+                known: KernelKind::ALL.map(KernelKind::name).join(", "),
+            })
+    }
+}

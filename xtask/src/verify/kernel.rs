@@ -1,0 +1,216 @@
+//! Kernel cases: one per kernel, each checking 1-, 2- and 3-D.
+
+use super::{Case, Figure, Mode, Runnable, Threshold};
+use hydrokit_kernel::validate::{
+    derivative_errors, knot_jumps, normalisation_error, second_moment_error, sign_and_support,
+    DerivativeErrors, KnotJumps,
+};
+use hydrokit_kernel::{quadrature, Kernel, KernelKind, KernelVisitor};
+
+pub fn register(cases: &mut Vec<Box<dyn Runnable>>) {
+    for kind in KernelKind::ALL {
+        cases.push(Box::new(KernelCase { kind }));
+    }
+}
+
+/// SWIFT's kernel_gamma = H/h with h = 2σ, σ² = ∫r²W dV/3 (Dehnen & Aly
+/// 2012 Table 1), published to six decimals for the 3-D kernels.
+fn published_gamma(kind: KernelKind) -> f64 {
+    match kind {
+        KernelKind::M4 => 1.825742,
+        KernelKind::M5 => 2.018932,
+        KernelKind::M6 => 2.195775,
+        KernelKind::WendlandC2 => 1.936492,
+        KernelKind::WendlandC4 => 2.207940,
+        KernelKind::WendlandC6 => 2.449490,
+    }
+}
+
+struct KernelCase {
+    kind: KernelKind,
+}
+
+/// Sample counts and smoothing lengths of the derivative sweep.
+struct Setup {
+    samples: usize,
+    hs: Vec<f64>,
+}
+
+/// Everything measured in one dimension.
+struct Measured {
+    dim: usize,
+    normalisation: f64,
+    second_moment: f64,
+    gamma: f64,
+    derivatives: DerivativeErrors,
+    jumps: KnotJumps,
+    min_w: f64,
+    outside: f64,
+    neighbours: f64,
+}
+
+struct Measure<'a>(&'a Setup);
+
+impl<const D: usize> KernelVisitor<D> for Measure<'_> {
+    type Output = Measured;
+    fn visit<K: Kernel<D>>(self, k: K) -> Measured {
+        let mut derivatives = DerivativeErrors {
+            dw_dr: 0.0,
+            dw_dh: 0.0,
+            identity: 0.0,
+            samples: 0,
+        };
+        for &h in &self.0.hs {
+            let e = derivative_errors(&k, h, self.0.samples);
+            derivatives.dw_dr = derivatives.dw_dr.max(e.dw_dr);
+            derivatives.dw_dh = derivatives.dw_dh.max(e.dw_dh);
+            derivatives.identity = derivatives.identity.max(e.identity);
+            derivatives.samples += e.samples;
+        }
+        let (min_w, outside) = sign_and_support(&k, 10 * self.0.samples);
+        let sigma = (quadrature::radial_moment(&k, 2) / D as f64).sqrt();
+        Measured {
+            dim: D,
+            normalisation: normalisation_error(&k),
+            second_moment: second_moment_error(&k),
+            gamma: K::SUPPORT / (2.0 * sigma),
+            derivatives,
+            jumps: knot_jumps(&k),
+            min_w,
+            outside,
+            neighbours: k.neighbour_number(K::DEFAULT_ETA),
+        }
+    }
+}
+
+impl Case for KernelCase {
+    type Setup = Setup;
+    type Outcome = Vec<Measured>;
+
+    fn name(&self) -> String {
+        format!("kernel/{}", self.kind)
+    }
+
+    fn prepare(&self, mode: Mode) -> Setup {
+        match mode {
+            Mode::Quick => Setup {
+                samples: 400,
+                hs: vec![1.0],
+            },
+            Mode::Full => Setup {
+                samples: 4000,
+                hs: vec![0.01, 0.37, 1.0, 12.5],
+            },
+        }
+    }
+
+    fn run(&self, setup: Setup) -> Result<Vec<Measured>, String> {
+        let m = Measure(&setup);
+        Ok(vec![
+            self.kind.dispatch::<1, _>(Measure(m.0)),
+            self.kind.dispatch::<2, _>(Measure(m.0)),
+            self.kind.dispatch::<3, _>(Measure(m.0)),
+        ])
+    }
+
+    fn analyse(&self, outcome: &Vec<Measured>) -> Vec<Figure> {
+        const QUAD: &str = "round-off: Gauss-Legendre is exact on each polynomial piece";
+        const FD: &str = "central difference, truncation ~δ²=1e-12 x f'''/f'";
+        let mut figs = Vec::new();
+        for m in outcome {
+            let d = m.dim;
+            let mut push = |name: &str, value: f64, threshold: Threshold, basis: &'static str| {
+                figs.push(Figure {
+                    name: format!("{d}-D {name}"),
+                    value,
+                    threshold,
+                    basis,
+                });
+            };
+            push(
+                "|∫W dV − 1|",
+                m.normalisation,
+                Threshold::AtMost(1e-10),
+                QUAD,
+            );
+            push(
+                "∫r²W dV rel. error",
+                m.second_moment,
+                Threshold::AtMost(1e-10),
+                "round-off, against the closed form",
+            );
+            push(
+                "∂W/∂r vs FD (max rel)",
+                m.derivatives.dw_dr,
+                Threshold::AtMost(1e-6),
+                FD,
+            );
+            push(
+                "∂W/∂h vs FD (max rel)",
+                m.derivatives.dw_dh,
+                Threshold::AtMost(1e-6),
+                FD,
+            );
+            push(
+                "∂W/∂h + (dW + r∂W/∂r)/h",
+                m.derivatives.identity,
+                Threshold::AtMost(1e-12),
+                "round-off: exact identity",
+            );
+            push(
+                "W jump at knots",
+                m.jumps.w,
+                Threshold::AtMost(1e-8),
+                "O(δ²) one-sided extrapolation, δ=1e-6",
+            );
+            push(
+                "∂W/∂r jump at knots",
+                m.jumps.dw_dr,
+                Threshold::AtMost(1e-8),
+                "O(δ²) one-sided extrapolation, δ=1e-6",
+            );
+            push(
+                "min W",
+                m.min_w,
+                Threshold::AtLeast(0.0),
+                "a kernel is non-negative",
+            );
+            push(
+                "max |W| beyond support",
+                m.outside,
+                Threshold::AtMost(0.0),
+                "compact support, exactly",
+            );
+            if d == 3 {
+                push(
+                    "γ = H/(2σ)",
+                    m.gamma,
+                    Threshold::Within {
+                        expected: published_gamma(self.kind),
+                        tol: 5e-7,
+                    },
+                    "SWIFT kernel_gamma / Dehnen & Aly 2012, 6 decimals",
+                );
+            }
+            if self.kind == KernelKind::M4 && d == 3 {
+                push(
+                    "neighbours at η=1.2",
+                    m.neighbours,
+                    Threshold::Within {
+                        expected: 57.9,
+                        tol: 0.05,
+                    },
+                    "Price 2012, quoted to 3 figures",
+                );
+            } else {
+                push(
+                    "neighbours at default η",
+                    m.neighbours,
+                    Threshold::Report,
+                    "V_d (support·η)^d",
+                );
+            }
+        }
+        figs
+    }
+}

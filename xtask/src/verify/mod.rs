@@ -1,0 +1,381 @@
+//! The verification suite: each case prepares its set-up, runs, and analyses
+//! the outcome into figures, each with its threshold and the reason for it.
+//!
+//! A new case is a type implementing [`Case`] plus one line in [`registry`];
+//! the driver, the table and the exit status need no change.
+
+mod kernel;
+
+use std::fmt::Write as _;
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// How much of each sweep to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The reduced sweep CI runs (`--quick`).
+    Quick,
+    /// Every resolution and sample.
+    Full,
+}
+
+/// Command-line options of `cargo xtask verify`.
+#[derive(Debug, Default)]
+pub struct Options {
+    quick: bool,
+    cases: Vec<String>,
+    list: bool,
+}
+
+impl Options {
+    /// Parses the arguments after `verify`.
+    pub fn parse(args: &[String]) -> Result<Self, String> {
+        let mut opts = Options::default();
+        let mut it = args.iter();
+        while let Some(arg) = it.next() {
+            match arg.as_str() {
+                "--quick" => opts.quick = true,
+                "--list" => opts.list = true,
+                "--case" => match it.next() {
+                    Some(name) => opts.cases.push(name.clone()),
+                    None => return Err("--case needs a NAME".into()),
+                },
+                other => return Err(format!("unknown argument `{other}`")),
+            }
+        }
+        Ok(opts)
+    }
+}
+
+/// What a figure must satisfy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Threshold {
+    /// value ≤ limit (errors).
+    AtMost(f64),
+    /// value ≥ limit (rates, minima).
+    AtLeast(f64),
+    /// |value − expected| ≤ tol (published figures).
+    Within {
+        /// The reference value.
+        expected: f64,
+        /// The allowed deviation.
+        tol: f64,
+    },
+    /// Reported for the reader, not judged.
+    Report,
+}
+
+/// One measured number with its threshold and where the threshold comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    /// What was measured, e.g. `3-D |∫W dV − 1|`.
+    pub name: String,
+    /// The measurement.
+    pub value: f64,
+    /// What it must satisfy.
+    pub threshold: Threshold,
+    /// Why this threshold: the method's order, a published figure, round-off.
+    pub basis: &'static str,
+}
+
+impl Figure {
+    /// `Some(pass)` for judged figures, `None` for reported ones. NaN fails.
+    pub fn passes(&self) -> Option<bool> {
+        let v = self.value;
+        match self.threshold {
+            Threshold::AtMost(limit) => Some(v <= limit),
+            Threshold::AtLeast(limit) => Some(v >= limit),
+            Threshold::Within { expected, tol } => Some((v - expected).abs() <= tol),
+            Threshold::Report => None,
+        }
+    }
+}
+
+/// A verification case in the Athena++ regression-suite shape:
+/// prepare → run → analyse, with the thresholds in `analyse`.
+pub trait Case {
+    /// What `prepare` builds (initial conditions, parameters, sample points).
+    type Setup;
+    /// What `run` hands to `analyse`.
+    type Outcome;
+    /// Unique name, `group/item`, matched by `--case`.
+    fn name(&self) -> String;
+    /// Builds the set-up for the mode.
+    fn prepare(&self, mode: Mode) -> Self::Setup;
+    /// Does the work.
+    fn run(&self, setup: Self::Setup) -> Result<Self::Outcome, String>;
+    /// Turns the outcome into judged figures.
+    fn analyse(&self, outcome: &Self::Outcome) -> Vec<Figure>;
+}
+
+/// Object-safe face of [`Case`], so the registry can hold mixed cases.
+pub trait Runnable {
+    /// The case's name.
+    fn name(&self) -> String;
+    /// prepare, run, analyse.
+    fn execute(&self, mode: Mode) -> Result<Vec<Figure>, String>;
+}
+
+impl<C: Case> Runnable for C {
+    fn name(&self) -> String {
+        Case::name(self)
+    }
+    fn execute(&self, mode: Mode) -> Result<Vec<Figure>, String> {
+        let setup = self.prepare(mode);
+        let outcome = self.run(setup)?;
+        Ok(self.analyse(&outcome))
+    }
+}
+
+/// Every case, in the order they are printed.
+pub fn registry() -> Vec<Box<dyn Runnable>> {
+    let mut cases: Vec<Box<dyn Runnable>> = Vec::new();
+    kernel::register(&mut cases);
+    cases
+}
+
+/// One table row: the case it came from and the figure (or the run error).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// The case name.
+    pub case: String,
+    /// The figure, or `Err` with the message of a case that failed to run.
+    pub figure: Result<Figure, String>,
+}
+
+impl Row {
+    fn passes(&self) -> Option<bool> {
+        match &self.figure {
+            Ok(f) => f.passes(),
+            Err(_) => Some(false),
+        }
+    }
+}
+
+fn fmt_num(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x.is_finite() && (1e-3..1e4).contains(&x.abs()) {
+        format!("{x:.6}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+fn fmt_threshold(t: Threshold) -> String {
+    match t {
+        Threshold::AtMost(l) => format!("<= {}", fmt_num(l)),
+        Threshold::AtLeast(l) => format!(">= {}", fmt_num(l)),
+        Threshold::Within { expected, tol } => {
+            format!("{} ± {}", fmt_num(expected), fmt_num(tol))
+        }
+        Threshold::Report => "(reported)".into(),
+    }
+}
+
+/// Renders the rows as an aligned text table followed by the closing count
+/// line `verify: N passed, M failed`.
+pub fn render(rows: &[Row]) -> String {
+    let header = ["case", "figure", "value", "tolerance", "result", "basis"];
+    let cells: Vec<[String; 6]> = rows
+        .iter()
+        .map(|row| {
+            let result = match row.passes() {
+                Some(true) => "pass",
+                Some(false) => "FAIL",
+                None => "-",
+            }
+            .to_string();
+            match &row.figure {
+                Ok(f) => [
+                    row.case.clone(),
+                    f.name.clone(),
+                    fmt_num(f.value),
+                    fmt_threshold(f.threshold),
+                    result,
+                    f.basis.to_string(),
+                ],
+                Err(msg) => [
+                    row.case.clone(),
+                    "run".into(),
+                    "error".into(),
+                    "-".into(),
+                    result,
+                    msg.clone(),
+                ],
+            }
+        })
+        .collect();
+    let mut width = header.map(|h| h.chars().count());
+    for c in &cells {
+        for (w, s) in width.iter_mut().zip(c) {
+            *w = (*w).max(s.chars().count());
+        }
+    }
+    let mut out = String::new();
+    let line = |out: &mut String, c: &[String]| {
+        let mut s = String::new();
+        for (i, (cell, w)) in c.iter().zip(width).enumerate() {
+            if i + 1 == c.len() {
+                s.push_str(cell);
+            } else {
+                let pad = w - cell.chars().count();
+                s.push_str(cell);
+                s.extend(std::iter::repeat_n(' ', pad + 2));
+            }
+        }
+        let _ = writeln!(out, "{}", s.trim_end());
+    };
+    line(&mut out, &header.map(String::from));
+    line(&mut out, &width.map(|w| "-".repeat(w)));
+    for c in &cells {
+        line(&mut out, c);
+    }
+    let passed = rows.iter().filter(|r| r.passes() == Some(true)).count();
+    let failed = rows.iter().filter(|r| r.passes() == Some(false)).count();
+    let reported = rows.iter().filter(|r| r.passes().is_none()).count();
+    let _ = writeln!(out, "\n{reported} figures reported without a threshold");
+    let _ = writeln!(out, "verify: {passed} passed, {failed} failed");
+    out
+}
+
+/// Runs the selected cases and prints the table; exit status 1 on a failure.
+pub fn main(opts: &Options) -> ExitCode {
+    let all = registry();
+    if opts.list {
+        for case in &all {
+            println!("{}", case.name());
+        }
+        return ExitCode::SUCCESS;
+    }
+    let selected: Vec<_> = all
+        .iter()
+        .filter(|c| opts.cases.is_empty() || opts.cases.iter().any(|n| c.name().contains(n)))
+        .collect();
+    if selected.is_empty() {
+        let known: Vec<_> = all.iter().map(|c| c.name()).collect();
+        eprintln!(
+            "error: no case matches {:?}; known cases: {}",
+            opts.cases,
+            known.join(", ")
+        );
+        return ExitCode::from(2);
+    }
+    let mode = if opts.quick { Mode::Quick } else { Mode::Full };
+    let start = Instant::now();
+    let mut rows = Vec::new();
+    for case in selected {
+        let name = case.name();
+        match case.execute(mode) {
+            Ok(figures) => rows.extend(figures.into_iter().map(|f| Row {
+                case: name.clone(),
+                figure: Ok(f),
+            })),
+            Err(msg) => rows.push(Row {
+                case: name,
+                figure: Err(msg),
+            }),
+        }
+    }
+    print!("{}", render(&rows));
+    println!(
+        "mode: {}, {:.1} s",
+        if opts.quick { "quick" } else { "full" },
+        start.elapsed().as_secs_f64()
+    );
+    if rows.iter().any(|r| r.passes() == Some(false)) {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fig(name: &str, value: f64, threshold: Threshold) -> Figure {
+        Figure {
+            name: name.into(),
+            value,
+            threshold,
+            basis: "test",
+        }
+    }
+
+    #[test]
+    fn thresholds_judge_and_nan_fails() {
+        assert_eq!(
+            fig("a", 1e-12, Threshold::AtMost(1e-10)).passes(),
+            Some(true)
+        );
+        assert_eq!(
+            fig("a", 1e-9, Threshold::AtMost(1e-10)).passes(),
+            Some(false)
+        );
+        assert_eq!(
+            fig("a", f64::NAN, Threshold::AtMost(1.0)).passes(),
+            Some(false)
+        );
+        assert_eq!(
+            fig("a", f64::NAN, Threshold::AtLeast(1.0)).passes(),
+            Some(false)
+        );
+        assert_eq!(fig("a", 1.9, Threshold::AtLeast(1.8)).passes(), Some(true));
+        let w = Threshold::Within {
+            expected: 57.9,
+            tol: 0.05,
+        };
+        assert_eq!(fig("a", 57.906, w).passes(), Some(true));
+        assert_eq!(fig("a", 58.0, w).passes(), Some(false));
+        assert_eq!(fig("a", f64::NAN, w).passes(), Some(false));
+        assert_eq!(fig("a", 3.0, Threshold::Report).passes(), None);
+    }
+
+    #[test]
+    fn table_layout() {
+        let rows = vec![
+            Row {
+                case: "kernel/m4".into(),
+                figure: Ok(fig("3-D |∫W dV − 1|", 2.2e-16, Threshold::AtMost(1e-10))),
+            },
+            Row {
+                case: "kernel/m4".into(),
+                figure: Ok(fig(
+                    "3-D neighbours",
+                    57.906,
+                    Threshold::Within {
+                        expected: 57.9,
+                        tol: 0.05,
+                    },
+                )),
+            },
+            Row {
+                case: "kernel/m5".into(),
+                figure: Ok(fig("3-D γ", 2.5, Threshold::Report)),
+            },
+            Row {
+                case: "sod/sph".into(),
+                figure: Err("particle 7: h did not converge".into()),
+            },
+        ];
+        insta::assert_snapshot!(render(&rows));
+    }
+
+    #[test]
+    fn options() {
+        let o = Options::parse(&["--quick".into(), "--case".into(), "kernel".into()]).unwrap();
+        assert!(o.quick && o.cases == ["kernel"]);
+        assert!(Options::parse(&["--case".into()]).is_err());
+        assert!(Options::parse(&["--fast".into()]).is_err());
+    }
+
+    #[test]
+    fn case_names_are_unique() {
+        let mut names: Vec<_> = registry().iter().map(|c| c.name()).collect();
+        let n = names.len();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), n);
+    }
+}
