@@ -264,6 +264,7 @@ pub fn main(opts: &Options) -> ExitCode {
     let mode = if opts.quick { Mode::Quick } else { Mode::Full };
     let start = Instant::now();
     let mut rows = Vec::new();
+    let n_cases = selected.len();
     for case in selected {
         let name = case.name();
         match case.execute(mode) {
@@ -277,12 +278,14 @@ pub fn main(opts: &Options) -> ExitCode {
             }),
         }
     }
-    print!("{}", render(&rows));
+    // The count line closes the output, so the mode goes first.
     println!(
-        "mode: {}, {:.1} s",
+        "mode: {}, {} cases, {:.1} s\n",
         if opts.quick { "quick" } else { "full" },
+        n_cases,
         start.elapsed().as_secs_f64()
     );
+    print!("{}", render(&rows));
     if rows.iter().any(|r| r.passes() == Some(false)) {
         ExitCode::FAILURE
     } else {
