@@ -1,0 +1,104 @@
+//! The crate's error type.
+
+use thiserror::Error;
+
+/// What can be wrong with the input of a grid build or a box.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum GridError {
+    /// A position coordinate is NaN or infinite.
+    #[error("particle {particle}: coordinate {axis} is {value}, not finite")]
+    NonFinitePosition {
+        /// Index of the particle.
+        particle: usize,
+        /// The axis (0 = x, 1 = y, 2 = z).
+        axis: usize,
+        /// The coordinate.
+        value: f64,
+    },
+    /// A position lies outside a periodic axis [lo, hi); wrap it first
+    /// ([`crate::SimBox::wrap`]) if that is what is meant.
+    #[error(
+        "particle {particle}: coordinate {axis} = {value} is outside the periodic box [{lo}, {hi})"
+    )]
+    OutsidePeriodicBox {
+        /// Index of the particle.
+        particle: usize,
+        /// The axis.
+        axis: usize,
+        /// The coordinate.
+        value: f64,
+        /// Lower bound of the axis.
+        lo: f64,
+        /// Upper bound of the axis.
+        hi: f64,
+    },
+    /// A search radius is NaN, infinite or negative.
+    #[error("particle {particle}: search radius {value} must be finite and >= 0")]
+    InvalidRadius {
+        /// Index of the particle.
+        particle: usize,
+        /// The radius.
+        value: f64,
+    },
+    /// A search radius (plus the skin) reaches half a periodic box or more,
+    /// where the minimum image is no longer unique.
+    #[error(
+        "particle {particle}: search radius {radius} (skin included) is not below half the periodic box length {half} on axis {axis}"
+    )]
+    RadiusTooLarge {
+        /// Index of the particle.
+        particle: usize,
+        /// The radius plus the skin.
+        radius: f64,
+        /// The axis.
+        axis: usize,
+        /// Half the box length on that axis.
+        half: f64,
+    },
+    /// A periodic axis with hi ≤ lo or non-finite bounds.
+    #[error("periodic axis {axis}: bounds [{lo}, {hi}) must be finite with lo < hi")]
+    InvalidBox {
+        /// The axis.
+        axis: usize,
+        /// Lower bound.
+        lo: f64,
+        /// Upper bound.
+        hi: f64,
+    },
+    /// Positions and radii of different lengths.
+    #[error("{positions} positions but {radii} radii")]
+    LengthMismatch {
+        /// Number of positions.
+        positions: usize,
+        /// Number of radii.
+        radii: usize,
+    },
+    /// A negative or non-finite Verlet skin.
+    #[error("skin = {value} must be finite and >= 0")]
+    InvalidSkin {
+        /// The skin.
+        value: f64,
+    },
+    /// More particles than 32-bit indices can hold.
+    #[error("{count} particles exceed the grid's limit of 2^32 - 1")]
+    TooManyParticles {
+        /// The number of particles.
+        count: usize,
+    },
+    /// A particle index beyond the grid's particles.
+    #[error("particle index {index} out of range for {len} particles")]
+    IndexOutOfRange {
+        /// The index asked for.
+        index: usize,
+        /// The number of particles.
+        len: usize,
+    },
+    /// An output slice of the wrong length for a parallel query.
+    #[error("output slice has {got} entries, the grid {expected} particles")]
+    OutputLength {
+        /// The number of particles.
+        expected: usize,
+        /// The slice's length.
+        got: usize,
+    },
+}

@@ -1,0 +1,320 @@
+//! The grid's answers against O(N²) brute force, in 1, 2 and 3 D, for
+//! random, clustered, lattice (points exactly on cell faces), periodic-wrap
+//! and degenerate configurations.
+
+use hydrokit_grid::{Axis, GridError, NeighbourGrid, SimBox};
+use nalgebra::SVector;
+use proptest::prelude::*;
+
+type Found = Vec<(usize, Vec<f64>, f64)>;
+
+fn brute<const D: usize>(
+    simbox: &SimBox<D>,
+    x: &[SVector<f64, D>],
+    r: &[f64],
+    i: usize,
+    symmetric: bool,
+) -> Found {
+    let mut out = Vec::new();
+    for j in 0..x.len() {
+        let dx = simbox.separation(&x[i], &x[j]);
+        let d = dx.norm();
+        let reach = if symmetric { r[i].max(r[j]) } else { r[i] };
+        if d * d < reach * reach {
+            out.push((j, dx.iter().copied().collect(), d));
+        }
+    }
+    out
+}
+
+fn check<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], skin: f64) {
+    let grid = NeighbourGrid::build(simbox, x, r, skin).expect("valid input");
+    // `order` is a permutation.
+    let mut seen = vec![false; x.len()];
+    for &k in grid.order() {
+        assert!(!seen[k as usize]);
+        seen[k as usize] = true;
+    }
+    for symmetric in [false, true] {
+        for i in 0..x.len() {
+            let mut got: Found = Vec::new();
+            let visit = |j: usize, dx: &SVector<f64, D>, d: f64| {
+                got.push((j, dx.iter().copied().collect(), d));
+            };
+            if symmetric {
+                grid.symmetric_one(x, r, i, visit).unwrap();
+            } else {
+                grid.gather_one(x, r, i, visit).unwrap();
+            }
+            got.sort_by_key(|g| g.0);
+            let want = brute(simbox, x, r, i, symmetric);
+            let ids = |v: &Found| v.iter().map(|g| g.0).collect::<Vec<_>>();
+            assert_eq!(
+                ids(&got),
+                ids(&want),
+                "i = {i}, symmetric = {symmetric}, x_i = {:?}",
+                x[i]
+            );
+            for (g, w) in got.iter().zip(&want) {
+                assert_eq!(g.1, w.1);
+                assert_eq!(g.2, w.2);
+            }
+        }
+    }
+    // The parallel sweeps agree with the single queries.
+    let mut counts = vec![0usize; x.len()];
+    grid.par_gather(x, r, &mut counts, |_, c, _, _, _| *c += 1)
+        .unwrap();
+    for (i, &c) in counts.iter().enumerate() {
+        assert_eq!(c, brute(simbox, x, r, i, false).len());
+    }
+    let mut counts = vec![0usize; x.len()];
+    grid.par_symmetric(x, r, &mut counts, |_, c, _, _, _| *c += 1)
+        .unwrap();
+    for (i, &c) in counts.iter().enumerate() {
+        assert_eq!(c, brute(simbox, x, r, i, true).len());
+    }
+}
+
+fn to_vecs<const D: usize>(pts: &[[f64; 3]]) -> Vec<SVector<f64, D>> {
+    pts.iter().map(|p| SVector::from_fn(|a, _| p[a])).collect()
+}
+
+/// A box of side 1 per axis, periodic where the mask says.
+fn unit_box<const D: usize>(periodic: [bool; 3]) -> SimBox<D> {
+    SimBox::new(std::array::from_fn(|a| {
+        if periodic[a] {
+            Axis::Periodic { lo: 0.0, hi: 1.0 }
+        } else {
+            Axis::Open
+        }
+    }))
+    .unwrap()
+}
+
+fn run_dims(pts: &[[f64; 3]], radii: &[f64], periodic: [bool; 3], skin: f64) {
+    check::<1>(&unit_box(periodic), &to_vecs::<1>(pts), radii, skin);
+    check::<2>(&unit_box(periodic), &to_vecs::<2>(pts), radii, skin);
+    check::<3>(&unit_box(periodic), &to_vecs::<3>(pts), radii, skin);
+}
+
+fn point() -> impl Strategy<Value = [f64; 3]> {
+    prop::array::uniform3(0.0..1.0f64)
+}
+
+/// Radii log-uniform over 100x, all below half the unit box.
+fn radii(n: usize) -> impl Strategy<Value = Vec<f64>> {
+    prop::collection::vec((0.0..1.0f64).prop_map(|u| 0.004 * 100f64.powf(u)), n)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_points(
+        (pts, r) in (0usize..120).prop_flat_map(|n| (prop::collection::vec(point(), n), radii(n))),
+        periodic in prop::array::uniform3(any::<bool>()),
+        skin in prop_oneof![Just(0.0), 0.0..0.02f64],
+    ) {
+        run_dims(&pts, &r, periodic, skin);
+    }
+
+    /// Tight clusters (a dense blob inside a sparse background) with radii
+    /// scaled to the local density, as h is in SPH.
+    #[test]
+    fn clustered_points(
+        centre in point(), spread in 1e-3..5e-2f64,
+        blob in prop::collection::vec(prop::array::uniform3(-1.0..1.0f64), 1..80),
+        background in prop::collection::vec(point(), 0..40),
+        periodic in prop::array::uniform3(any::<bool>()),
+    ) {
+        let mut pts = Vec::new();
+        let mut r = Vec::new();
+        for b in &blob {
+            pts.push(std::array::from_fn(|a| (centre[a] + spread * b[a]).rem_euclid(1.0).min(0.999_999)));
+            r.push(2.0 * spread);
+        }
+        for p in &background {
+            pts.push(*p);
+            r.push(0.3);
+        }
+        run_dims(&pts, &r, periodic, 0.0);
+    }
+
+    /// Points exactly on a lattice of spacing 1/2^k, so many sit exactly on
+    /// cell faces at every level, with radii equal to lattice multiples
+    /// (distances exactly equal to the radius must be excluded).
+    #[test]
+    fn lattice_points(k in 1u32..4, mult in 1u32..4, periodic in prop::array::uniform3(any::<bool>())) {
+        let m = 1usize << k;
+        let s = 1.0 / m as f64;
+        let radius = (mult as f64 * s).min(0.49);
+        for d in 1..=3usize {
+            let mut pts = Vec::new();
+            let count = m.pow(d as u32);
+            for idx in 0..count {
+                let mut p = [0.0; 3];
+                let mut rest = idx;
+                for c in p.iter_mut().take(d) {
+                    *c = (rest % m) as f64 * s;
+                    rest /= m;
+                }
+                pts.push(p);
+            }
+            let r = vec![radius; pts.len()];
+            match d {
+                1 => check::<1>(&unit_box(periodic), &to_vecs::<1>(&pts), &r, 0.0),
+                2 => check::<2>(&unit_box(periodic), &to_vecs::<2>(&pts), &r, 0.0),
+                _ => check::<3>(&unit_box(periodic), &to_vecs::<3>(&pts), &r, 0.0),
+            }
+        }
+    }
+
+    /// Points hugging the faces of a fully periodic box, where every
+    /// neighbour relation crosses a face.
+    #[test]
+    fn periodic_wrap(
+        pts in prop::collection::vec(prop::array::uniform3(prop_oneof![0.0..0.03f64, 0.97..1.0f64]), 1..60),
+        r in 0.01..0.2f64,
+    ) {
+        let radii = vec![r; pts.len()];
+        run_dims(&pts, &radii, [true; 3], 0.0);
+    }
+}
+
+#[test]
+fn empty_one_and_two_particles() {
+    for periodic in [[false; 3], [true; 3]] {
+        run_dims(&[], &[], periodic, 0.0);
+        run_dims(&[[0.3, 0.4, 0.5]], &[0.1], periodic, 0.0);
+        run_dims(
+            &[[0.3, 0.4, 0.5], [0.35, 0.4, 0.5]],
+            &[0.1, 0.01],
+            periodic,
+            0.0,
+        );
+        run_dims(
+            &[[0.3, 0.4, 0.5], [0.3, 0.4, 0.5]],
+            &[0.1, 0.1],
+            periodic,
+            0.0,
+        );
+        // A zero radius finds nothing, not even itself, but is found by others.
+        run_dims(
+            &[[0.3, 0.4, 0.5], [0.31, 0.4, 0.5]],
+            &[0.0, 0.1],
+            periodic,
+            0.0,
+        );
+    }
+}
+
+#[test]
+fn every_particle_in_one_cell() {
+    let pts: Vec<[f64; 3]> = (0..300)
+        .map(|k| {
+            let t = k as f64 / 300.0;
+            [0.5 + 1e-6 * t, 0.5 + 1e-6 * (1.0 - t), 0.5]
+        })
+        .collect();
+    run_dims(&pts, &vec![0.3; 300], [true; 3], 0.0);
+    run_dims(&pts, &vec![1e-7; 300], [false; 3], 0.0);
+}
+
+#[test]
+fn moved_particles_within_the_skin_are_still_found() {
+    // Build at x0, query at x1 = x0 + displacement ≤ skin.
+    let mut s = 7u64;
+    let mut next = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let simbox = SimBox::<3>::periodic([0.0; 3], [1.0; 3]).unwrap();
+    let x0: Vec<SVector<f64, 3>> = (0..400).map(|_| SVector::from_fn(|_, _| next())).collect();
+    let r = vec![0.12; 400];
+    let skin = 0.02;
+    let grid = NeighbourGrid::build(&simbox, &x0, &r, skin).unwrap();
+    let mut x1 = x0.clone();
+    for x in &mut x1 {
+        let dir = SVector::<f64, 3>::from_fn(|_, _| next() - 0.5).normalize();
+        *x += dir * skin;
+        // Wrapping is the caller's choice; leave some outside the box.
+    }
+    for i in 0..x1.len() {
+        let mut got = Vec::new();
+        grid.gather_one(&x1, &r, i, |j, _, _| got.push(j)).unwrap();
+        got.sort();
+        let want: Vec<usize> = brute(&simbox, &x1, &r, i, false)
+            .iter()
+            .map(|g| g.0)
+            .collect();
+        assert_eq!(got, want, "i = {i}");
+    }
+}
+
+#[test]
+fn bad_input_is_refused_with_the_particle_named() {
+    let simbox = SimBox::<2>::periodic([0.0; 2], [1.0; 2]).unwrap();
+    let x = |a: f64, b: f64| SVector::<f64, 2>::new(a, b);
+    let err = NeighbourGrid::build(&simbox, &[x(0.1, 0.1), x(0.2, f64::NAN)], &[0.1, 0.1], 0.0)
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            GridError::NonFinitePosition {
+                particle: 1,
+                axis: 1,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let err = NeighbourGrid::build(&simbox, &[x(1.0, 0.1)], &[0.1], 0.0).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            GridError::OutsidePeriodicBox {
+                particle: 0,
+                axis: 0,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("outside the periodic box"));
+    let err = NeighbourGrid::build(&simbox, &[x(0.1, 0.1)], &[-0.1], 0.0).unwrap_err();
+    assert!(matches!(err, GridError::InvalidRadius { particle: 0, .. }));
+    let err =
+        NeighbourGrid::build(&simbox, &[x(0.1, 0.1), x(0.5, 0.5)], &[0.1, 0.45], 0.05).unwrap_err();
+    assert!(
+        matches!(err, GridError::RadiusTooLarge { particle: 1, .. }),
+        "{err}"
+    );
+    assert!(matches!(
+        NeighbourGrid::build(&simbox, &[x(0.1, 0.1)], &[0.1, 0.2], 0.0),
+        Err(GridError::LengthMismatch { .. })
+    ));
+    assert!(matches!(
+        NeighbourGrid::build(&simbox, &[x(0.1, 0.1)], &[0.1], -1.0),
+        Err(GridError::InvalidSkin { .. })
+    ));
+    assert!(SimBox::<1>::periodic([1.0], [1.0]).is_err());
+    // Open boxes take any finite coordinate.
+    let open = SimBox::<2>::open();
+    let g = NeighbourGrid::build(&open, &[x(-1e6, 3.0), x(1e6, 3.0)], &[1.0, 1.0], 0.0).unwrap();
+    let q = [x(-1e6, 3.0), x(1e6, 3.0)];
+    assert_eq!(
+        g.gather_one(&q, &[1.0, 1.0], 5, |_, _, _| {}),
+        Err(GridError::IndexOutOfRange { index: 5, len: 2 })
+    );
+    let mut out = vec![0; 3];
+    assert!(matches!(
+        g.par_gather(&q, &[1.0, 1.0], &mut out, |_, _, _, _, _| {}),
+        Err(GridError::OutputLength {
+            expected: 2,
+            got: 3
+        })
+    ));
+}
