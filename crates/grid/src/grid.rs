@@ -1,17 +1,19 @@
 //! The neighbour grid: a hierarchy of nested cell grids over one
 //! Morton-ordered particle array.
 
-use crate::morton::encode;
+use crate::morton::{encode, spread};
 use crate::{GridError, SimBox};
 use nalgebra::SVector;
 use rayon::prelude::*;
 
 /// Ratio of the cell width at the query level to the search radius: a query
 /// of reach R scans the finest level whose cells are at least κR wide, so
-/// it visits at most ⌈2/κ⌉ + 1 cells per axis. κ = 1/2 trades a 4–5 cell
-/// stencil per axis (pruned by distance) for a candidate volume near
-/// (2R + R/2)^d instead of (3R)^d.
-const KAPPA: f64 = 0.5;
+/// it visits 3 or 4 cells per axis when κ = 1. Measured on 3-D uniform
+/// sweeps with ~58 neighbours: κ = 1/2 halves the distance evaluations (2.9
+/// instead of 6.2 per neighbour) but costs more in cell look-ups than it
+/// saves; pruning the children of κ = 1 cells likewise (see the grid note in
+/// the issue tracker).
+const KAPPA: f64 = 1.0;
 
 /// Particles per cell of the dense offset table on average (at least): the
 /// table then costs at most 4/DENSE_FILL bytes per particle.
@@ -54,6 +56,8 @@ const DENSE_FILL: usize = 2;
 pub struct NeighbourGrid<const D: usize> {
     simbox: SimBox<D>,
     n: usize,
+    /// Period per axis, 0 on open axes.
+    period: [f64; D],
     origin: [f64; D],
     extent: [f64; D],
     skin: f64,
@@ -70,13 +74,62 @@ pub struct NeighbourGrid<const D: usize> {
     reach_max: Vec<Vec<f32>>,
 }
 
-/// The cell runs of one query: level, wrapped coordinates per axis.
+/// The cells of one query at one level: first unwrapped coordinate and
+/// count per axis.
 #[derive(Clone, Copy)]
 struct Stencil<const D: usize> {
     level: u32,
     start: [i64; D],
     count: [i64; D],
 }
+
+/// A query point: its position, its offset from the grid origin, and the
+/// periodic axes on which the stencil covers the whole box (there the image
+/// is chosen per pair; everywhere else per cell).
+#[derive(Clone, Copy)]
+struct Probe<const D: usize> {
+    x: SVector<f64, D>,
+    rel: [f64; D],
+    full: [bool; D],
+    any_full: bool,
+}
+
+/// A stencil cell, located: wrapped coordinates, the periodic image shift
+/// (x_i − x_j − shift is the separation of the nearest image), and the
+/// squared distance from the query point.
+#[derive(Clone, Copy)]
+struct Located<const D: usize> {
+    cell: [u32; D],
+    /// Morton key of `cell` at its level.
+    key: u64,
+    shift: SVector<f64, D>,
+    d2: f64,
+}
+
+/// Candidates per pass of the two-pass scan.
+const CHUNK: usize = 32;
+
+/// Scratch space of the two-pass scan.
+struct ScanBuf<const D: usize> {
+    idx: [u32; CHUNK],
+    sep: [SVector<f64, D>; CHUNK],
+    d2: [f64; CHUNK],
+}
+
+impl<const D: usize> ScanBuf<D> {
+    #[inline(always)]
+    fn new() -> Self {
+        Self {
+            idx: [0; CHUNK],
+            sep: [SVector::zeros(); CHUNK],
+            d2: [0.0; CHUNK],
+        }
+    }
+}
+
+/// Most cells per axis in a stencil handled by the table-driven loop:
+/// ⌈2/κ⌉ + 2 for any query at its own level.
+const MAX_SPAN: usize = 8;
 
 #[inline(always)]
 fn round_up_f32(x: f64) -> f32 {
@@ -187,6 +240,7 @@ impl<const D: usize> NeighbourGrid<D> {
         let mut grid = NeighbourGrid {
             simbox: *simbox,
             n,
+            period: std::array::from_fn(|a| simbox.period(a).unwrap_or(0.0)),
             origin,
             extent,
             skin,
@@ -208,10 +262,12 @@ impl<const D: usize> NeighbourGrid<D> {
         } else {
             0
         };
-        // Sub-keys below the dense level must fit in 31 bits.
-        let level_max = wanted.min(level_dense + 31 / D as u32);
-        grid.level_dense = level_dense.min(level_max);
-        grid.level_max = level_max;
+        // The dense table is always as fine as its memory budget allows
+        // (queries prune the children of their stencil cells with it); keys
+        // go finer only where small radii need it, and the sub-keys below
+        // the dense level must fit in 31 bits.
+        grid.level_max = wanted.min(level_dense + 31 / D as u32);
+        grid.level_dense = level_dense.min(grid.level_max);
         grid.bin(positions, radii);
         Ok(grid)
     }
@@ -359,21 +415,30 @@ impl<const D: usize> NeighbourGrid<D> {
     }
 
     /// The cells that a ball of radius `reach` around `x` can touch at
-    /// `level`, per axis: first coordinate (unwrapped) and count.
-    #[inline]
-    fn stencil(&self, x: &SVector<f64, D>, reach: f64, level: u32) -> Stencil<D> {
+    /// `level`: per axis the first unwrapped coordinate and the count, and
+    /// which periodic axes it covers whole.
+    #[inline(always)]
+    fn stencil(&self, x: &SVector<f64, D>, reach: f64, level: u32) -> (Stencil<D>, Probe<D>) {
         let n = 1i64 << level;
         let mut start = [0i64; D];
         let mut count = [0i64; D];
+        let mut probe = Probe {
+            x: *x,
+            rel: std::array::from_fn(|a| x[a] - self.origin[a]),
+            full: [false; D],
+            any_full: false,
+        };
         for a in 0..D {
             let inv_w = n as f64 / self.extent[a];
-            let u = (x[a] - self.origin[a]) * inv_w;
+            let u = probe.rel[a] * inv_w;
             let lo = (u - reach * inv_w).floor() as i64;
             let hi = (u + reach * inv_w).floor() as i64;
-            if self.simbox.period(a).is_some() {
+            if self.period[a] > 0.0 {
                 if hi - lo + 1 >= n {
                     start[a] = 0;
                     count[a] = n;
+                    probe.full[a] = true;
+                    probe.any_full = true;
                 } else {
                     start[a] = lo;
                     count[a] = hi - lo + 1;
@@ -385,51 +450,61 @@ impl<const D: usize> NeighbourGrid<D> {
                 count[a] = hi - lo + 1;
             }
         }
-        Stencil {
-            level,
-            start,
-            count,
-        }
+        (
+            Stencil {
+                level,
+                start,
+                count,
+            },
+            probe,
+        )
     }
 
-    /// Squared distance from `x` to cell `c` (wrapped coordinates) at
-    /// `level`, with the minimum image on periodic axes.
+    /// Wraps the unwrapped cell `unw` at `level`, with its image shift and
+    /// its squared distance from the probe. Distances use the unwrapped
+    /// geometry, which is the nearest image whenever the stencil does not
+    /// cover the whole axis; on axes it covers whole the distance is taken
+    /// as 0 (no pruning) and the image is chosen per pair.
     #[inline(always)]
-    fn cell_distance2(&self, x: &SVector<f64, D>, c: &[u32; D], level: u32) -> f64 {
-        let n = (1u64 << level) as f64;
+    fn locate(&self, p: &Probe<D>, level: u32, unw: &[i64; D]) -> Located<D> {
+        let n = 1i64 << level;
+        let inv_n = 1.0 / n as f64;
+        let mut cell = [0u32; D];
+        let mut shift = SVector::<f64, D>::zeros();
         let mut d2 = 0.0;
         for a in 0..D {
-            let w = self.extent[a] / n;
-            let periodic = self.simbox.period(a).is_some();
-            let mut u = (x[a] - self.origin[a]) / w;
-            if periodic {
-                // A drifted position may sit just outside the box.
-                u = u.rem_euclid(n);
+            let w = self.extent[a] * inv_n;
+            if !p.full[a] {
+                let c = unw[a] as f64 * w;
+                let d = (c - p.rel[a]).max(p.rel[a] - c - w).max(0.0);
+                d2 += d * d;
             }
-            let c0 = c[a] as f64;
-            let d = if u >= c0 && u <= c0 + 1.0 {
-                0.0
-            } else if periodic {
-                let up = (c0 - u).rem_euclid(n);
-                let down = (u - c0 - 1.0).rem_euclid(n);
-                up.min(down)
-            } else if u < c0 {
-                c0 - u
-            } else {
-                u - c0 - 1.0
-            };
-            d2 += (d * w) * (d * w);
+            let mut k = unw[a];
+            if k < 0 {
+                k += n;
+                shift[a] = -self.period[a];
+            } else if k >= n {
+                k -= n;
+                shift[a] = self.period[a];
+            }
+            cell[a] = k as u32;
         }
-        d2
+        Located {
+            cell,
+            key: encode::<D>(&cell),
+            shift,
+            d2,
+        }
     }
 
-    /// The run of `order` holding cell `c` (wrapped coordinates) at `level`.
+    /// The run of `order` holding cell `c` (wrapped coordinates, Morton key
+    /// `key`) at `level`.
     #[inline(always)]
-    fn cell_run(&self, c: &[u32; D], level: u32) -> (usize, usize) {
+    fn cell_run(&self, c: &[u32; D], key: u64, level: u32) -> (usize, usize) {
         let d = D as u32;
         if level <= self.level_dense {
             let shift = d * (self.level_dense - level);
-            let key = (encode::<D>(c) << shift) as usize;
+            let key = (key << shift) as usize;
             let span = 1usize << shift;
             (
                 self.offsets[key] as usize,
@@ -456,43 +531,104 @@ impl<const D: usize> NeighbourGrid<D> {
     /// Largest reach of any particle in cell `c` at `level` (levels below
     /// the dense one use their dense parent, an upper bound).
     #[inline(always)]
-    fn cell_reach(&self, c: &[u32; D], level: u32) -> f64 {
-        let (c, level) = if level > self.level_dense {
+    fn cell_reach(&self, c: &[u32; D], key: u64, level: u32) -> f64 {
+        if level > self.level_dense {
             let s = level - self.level_dense;
-            (c.map(|v| v >> s), self.level_dense)
+            let parent = encode::<D>(&c.map(|v| v >> s));
+            self.reach_max[self.level_dense as usize][parent as usize] as f64
         } else {
-            (*c, level)
-        };
-        self.reach_max[level as usize][encode::<D>(&c) as usize] as f64
+            self.reach_max[level as usize][key as usize] as f64
+        }
     }
 
-    /// Calls `f` with the wrapped coordinates and squared distance of every
-    /// stencil cell closer than `reach` to `x`.
+    /// Calls `f` with every stencil cell closer than `reach` to the probe,
+    /// located, and its unwrapped coordinates.
+    ///
+    /// The per-axis parts of each cell (wrapped coordinate, spread Morton
+    /// bits, image shift, squared distance) are tabulated once per query,
+    /// so a cell costs a few adds and two table reads.
     #[inline(always)]
     fn for_each_cell(
         &self,
-        x: &SVector<f64, D>,
+        p: &Probe<D>,
         reach: f64,
         st: &Stencil<D>,
-        mut f: impl FnMut(&[u32; D], f64),
+        mut f: impl FnMut(&Located<D>, &[i64; D]),
     ) {
         if st.count.contains(&0) {
             return;
         }
-        let n = 1i64 << st.level;
         let reach2 = reach * reach;
+        if st.count.iter().any(|&c| c as usize > MAX_SPAN) {
+            // Whole-box stencils at coarse levels: locate cell by cell.
+            self.odometer(&st.count, |idx| {
+                let unw: [i64; D] = std::array::from_fn(|a| st.start[a] + idx[a]);
+                let loc = self.locate(p, st.level, &unw);
+                if loc.d2 < reach2 {
+                    f(&loc, &unw);
+                }
+            });
+            return;
+        }
+        let n = 1i64 << st.level;
+        let inv_n = 1.0 / n as f64;
+        let mut coord = [[0u32; MAX_SPAN]; D];
+        let mut bits = [[0u64; MAX_SPAN]; D];
+        let mut shift = [[0.0f64; MAX_SPAN]; D];
+        let mut dist2 = [[0.0f64; MAX_SPAN]; D];
+        for a in 0..D {
+            let w = self.extent[a] * inv_n;
+            for k in 0..st.count[a] as usize {
+                let unw = st.start[a] + k as i64;
+                if !p.full[a] {
+                    let c = unw as f64 * w;
+                    let d = (c - p.rel[a]).max(p.rel[a] - c - w).max(0.0);
+                    dist2[a][k] = d * d;
+                }
+                let mut wrapped = unw;
+                if wrapped < 0 {
+                    wrapped += n;
+                    shift[a][k] = -self.period[a];
+                } else if wrapped >= n {
+                    wrapped -= n;
+                    shift[a][k] = self.period[a];
+                }
+                coord[a][k] = wrapped as u32;
+                bits[a][k] = spread::<D>(wrapped as u32) << a;
+            }
+        }
+        self.odometer(&st.count, |idx| {
+            let mut d2 = 0.0;
+            for a in 0..D {
+                d2 += dist2[a][idx[a] as usize];
+            }
+            if d2 < reach2 {
+                let mut key = 0;
+                for a in 0..D {
+                    key |= bits[a][idx[a] as usize];
+                }
+                let loc = Located {
+                    cell: std::array::from_fn(|a| coord[a][idx[a] as usize]),
+                    key,
+                    shift: SVector::from_fn(|a, _| shift[a][idx[a] as usize]),
+                    d2,
+                };
+                let unw: [i64; D] = std::array::from_fn(|a| st.start[a] + idx[a]);
+                f(&loc, &unw);
+            }
+        });
+    }
+
+    /// Runs `f` over every index in the box [0, count) (axis 0 fastest).
+    #[inline(always)]
+    fn odometer(&self, count: &[i64; D], mut f: impl FnMut(&[i64; D])) {
         let mut idx = [0i64; D];
         loop {
-            let c: [u32; D] = std::array::from_fn(|a| (st.start[a] + idx[a]).rem_euclid(n) as u32);
-            let d2 = self.cell_distance2(x, &c, st.level);
-            if d2 < reach2 {
-                f(&c, d2);
-            }
-            // Odometer over the stencil.
+            f(&idx);
             let mut a = 0;
             loop {
                 idx[a] += 1;
-                if idx[a] < st.count[a] {
+                if idx[a] < count[a] {
                     break;
                 }
                 idx[a] = 0;
@@ -502,6 +638,66 @@ impl<const D: usize> NeighbourGrid<D> {
                 }
             }
         }
+    }
+
+    /// Calls `accept(j, r_i − r_j, |r_ij|²)` for every particle j of a
+    /// located cell with |r_ij|² < `limit2(j)`; returns the number of
+    /// distance evaluations.
+    ///
+    /// Two passes over chunks of the run: distances first, compacting the
+    /// accepted candidates without a data-dependent branch (which would
+    /// mispredict for a third of them), then the visitor on those alone.
+    #[inline(always)]
+    fn scan(
+        &self,
+        p: &Probe<D>,
+        loc: &Located<D>,
+        level: u32,
+        positions: &[SVector<f64, D>],
+        limit2: impl Fn(usize) -> f64,
+        accept: impl FnMut(usize, &SVector<f64, D>, f64),
+    ) -> usize {
+        let (lo, hi) = self.cell_run(&loc.cell, loc.key, level);
+        self.scan_run(p, &loc.shift, lo, hi, positions, limit2, accept)
+    }
+
+    /// [`Self::scan`] over the run `order[lo..hi]` with image `shift`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn scan_run(
+        &self,
+        p: &Probe<D>,
+        shift: &SVector<f64, D>,
+        lo: usize,
+        hi: usize,
+        positions: &[SVector<f64, D>],
+        limit2: impl Fn(usize) -> f64,
+        mut accept: impl FnMut(usize, &SVector<f64, D>, f64),
+    ) -> usize {
+        // Local scratch: the compiler keeps it out of memory traffic better
+        // than a buffer hoisted out of the cell loop (measured).
+        let mut buf = ScanBuf::<D>::new();
+        for chunk in self.order[lo..hi].chunks(CHUNK) {
+            let mut m = 0;
+            for &j in chunk {
+                let dx = if p.any_full {
+                    self.simbox.separation(&p.x, &positions[j as usize])
+                } else {
+                    let mut dx = p.x - positions[j as usize];
+                    dx -= shift;
+                    dx
+                };
+                let d2 = dx.norm_squared();
+                buf.idx[m] = j;
+                buf.sep[m] = dx;
+                buf.d2[m] = d2;
+                m += (d2 < limit2(j as usize)) as usize;
+            }
+            for k in 0..m {
+                accept(buf.idx[k] as usize, &buf.sep[k], buf.d2[k]);
+            }
+        }
+        hi - lo
     }
 
     fn check_query(&self, positions: &[SVector<f64, D>], radii: &[f64]) -> Result<(), GridError> {
@@ -538,8 +734,9 @@ impl<const D: usize> NeighbourGrid<D> {
 
     /// Gather query for particle `i`: calls `f(j, r_i − r_j, |r_ij|)` for
     /// every j (i itself included, when r_i > 0) with |r_ij| < r_i, using
-    /// the current `positions` and `radii`. Returns the number of distance
-    /// evaluations, the measure of the query's work.
+    /// the current `positions` and `radii`; r_i − r_j is the minimum-image
+    /// separation. Returns the number of distance evaluations, the measure
+    /// of the query's work.
     ///
     /// `positions` and `radii` must have the length the grid was built
     /// with and `i` must index them.
@@ -569,23 +766,14 @@ impl<const D: usize> NeighbourGrid<D> {
     where
         F: FnMut(usize, &SVector<f64, D>, f64),
     {
-        let x = positions[i];
         let r = radii[i];
         let reach = r + self.skin;
         let r2 = r * r;
-        let st = self.stencil(&x, reach, self.level_for(reach));
+        let (st, probe) = self.stencil(&positions[i], reach, self.level_for(reach));
         let mut evaluated = 0;
-        self.for_each_cell(&x, reach, &st, |c, _| {
-            let (lo, hi) = self.cell_run(c, st.level);
-            evaluated += hi - lo;
-            for &j in &self.order[lo..hi] {
-                let j = j as usize;
-                let dx = self.simbox.separation(&x, &positions[j]);
-                let d2 = dx.norm_squared();
-                if d2 < r2 {
-                    f(j, &dx, d2.sqrt());
-                }
-            }
+        self.for_each_cell(&probe, reach, &st, |loc, _| {
+            let mut visit = |j: usize, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
+            evaluated += self.scan(&probe, loc, st.level, positions, |_| r2, &mut visit);
         });
         evaluated
     }
@@ -620,46 +808,41 @@ impl<const D: usize> NeighbourGrid<D> {
     where
         F: FnMut(usize, &SVector<f64, D>, f64),
     {
-        let x = positions[i];
         let r_i = radii[i];
         let reach_i = r_i + self.skin;
         let top_reach = reach_i.max(self.reach_max[0][0] as f64);
         let level = self.level_for(top_reach).min(self.level_dense);
-        let st = self.stencil(&x, top_reach, level);
+        let (st, probe) = self.stencil(&positions[i], top_reach, level);
         let mut evaluated = 0;
-        let mut visit = |c: &[u32; D], level: u32| {
-            let (lo, hi) = self.cell_run(c, level);
-            evaluated += hi - lo;
-            for &j in &self.order[lo..hi] {
-                let j = j as usize;
-                let dx = self.simbox.separation(&x, &positions[j]);
-                let d2 = dx.norm_squared();
+        let mut visit = |loc: &Located<D>, level: u32| {
+            let limit2 = |j: usize| {
                 let r = r_i.max(radii[j]);
-                if d2 < r * r {
-                    f(j, &dx, d2.sqrt());
-                }
-            }
+                r * r
+            };
+            evaluated += self.scan(&probe, loc, level, positions, limit2, |j, dx, d2| {
+                f(j, dx, d2.sqrt())
+            });
         };
-        self.for_each_cell(&x, top_reach, &st, |c, d2| {
-            self.descend(&x, reach_i, c, level, d2, &mut visit);
+        self.for_each_cell(&probe, top_reach, &st, |loc, unw| {
+            self.descend(&probe, reach_i, loc, unw, level, &mut visit);
         });
         evaluated
     }
 
-    /// Scans cell `c` if it is as fine as the querying particle's reach calls
+    /// Scans a cell if it is as fine as the querying particle's reach calls
     /// for, else recurses into those of its 2^D children that can hold a
     /// symmetric neighbour.
     fn descend(
         &self,
-        x: &SVector<f64, D>,
+        p: &Probe<D>,
         reach_i: f64,
-        c: &[u32; D],
+        loc: &Located<D>,
+        unw: &[i64; D],
         level: u32,
-        d2: f64,
-        visit: &mut impl FnMut(&[u32; D], u32),
+        visit: &mut impl FnMut(&Located<D>, u32),
     ) {
-        let reach = reach_i.max(self.cell_reach(c, level));
-        if d2 >= reach * reach {
+        let reach = reach_i.max(self.cell_reach(&loc.cell, loc.key, level));
+        if loc.d2 >= reach * reach {
             return;
         }
         // Descend to the querying particle's own level, so that one
@@ -670,13 +853,13 @@ impl<const D: usize> NeighbourGrid<D> {
         // (its children would all inherit that reach), otherwise its
         // children are pruned by i's own reach, as in a gather.
         if level >= self.level_for(reach_i) || (level >= self.level_dense && reach > reach_i) {
-            visit(c, level);
+            visit(loc, level);
             return;
         }
         for bits in 0..(1u32 << D) {
-            let child: [u32; D] = std::array::from_fn(|a| 2 * c[a] + ((bits >> a) & 1));
-            let d2c = self.cell_distance2(x, &child, level + 1);
-            self.descend(x, reach_i, &child, level + 1, d2c, visit);
+            let child: [i64; D] = std::array::from_fn(|a| 2 * unw[a] + ((bits >> a) & 1) as i64);
+            let loc = self.locate(p, level + 1, &child);
+            self.descend(p, reach_i, &loc, &child, level + 1, visit);
         }
     }
 

@@ -28,24 +28,33 @@ fn spread2(v: u64) -> u64 {
     x
 }
 
-/// The Morton key of integer coordinates `c` (axis 0 in the lowest bit).
-/// Coordinates must fit in 21 bits (3-D), 32 bits (2-D) or 64 bits (1-D).
+/// The bits of one coordinate spread out to every D-th bit, so that a key
+/// is the OR of `spread(c[a]) << a` over the axes.
 #[inline(always)]
-pub(crate) fn encode<const D: usize>(c: &[u32; D]) -> u64 {
+pub(crate) fn spread<const D: usize>(v: u32) -> u64 {
     match D {
-        1 => c[0] as u64,
-        2 => spread2(c[0] as u64) | (spread2(c[1] as u64) << 1),
-        3 => spread3(c[0] as u64) | (spread3(c[1] as u64) << 1) | (spread3(c[2] as u64) << 2),
+        1 => v as u64,
+        2 => spread2(v as u64),
+        3 => spread3(v as u64),
         _ => {
             let mut key = 0u64;
             for bit in 0..(64 / D) {
-                for (a, &ca) in c.iter().enumerate() {
-                    key |= (((ca as u64) >> bit) & 1) << (bit * D + a);
-                }
+                key |= (((v as u64) >> bit) & 1) << (bit * D);
             }
             key
         }
     }
+}
+
+/// The Morton key of integer coordinates `c` (axis 0 in the lowest bit).
+/// Coordinates must fit in 21 bits (3-D), 32 bits (2-D) or 64 bits (1-D).
+#[inline(always)]
+pub(crate) fn encode<const D: usize>(c: &[u32; D]) -> u64 {
+    let mut key = 0;
+    for (a, &ca) in c.iter().enumerate() {
+        key |= spread::<D>(ca) << a;
+    }
+    key
 }
 
 #[cfg(test)]

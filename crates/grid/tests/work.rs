@@ -94,10 +94,12 @@ fn variable_h_work_stays_proportional() {
             "symmetric work per neighbour {s:.2} vs uniform {s1:.2}"
         );
     }
-    // The candidates scanned in 2-D are bounded by the stencil area:
-    // (2R + κR)² / (πR²) ≈ 2 for κ = 1/2, and the distance pruning of
-    // corner cells keeps it below that of a 3x3 stencil of R-wide cells (9/π).
-    assert!(g1 < 9.0 / std::f64::consts::PI, "{g1}");
+    // Candidates are bounded by the stencil area: cells at the query level
+    // are at least R and less than 2R wide on the shorter axis (1.84x that
+    // on x, whose extent is 1.84), so at most (2R + w_x)(2R + w_y) of area
+    // is scanned against the πR² of the disc.
+    let bound = (2.0 + 2.0 * 1.84) * (2.0 + 2.0) / std::f64::consts::PI;
+    assert!(g1 < bound, "{g1} vs {bound}");
 }
 
 #[test]
