@@ -8,11 +8,12 @@ use rayon::prelude::*;
 
 /// Ratio of the cell width at the query level to the search radius: a query
 /// of reach R scans the finest level whose cells are at least κR wide, so
-/// it visits 3 or 4 cells per axis when κ = 1. Measured on 3-D uniform
-/// sweeps with ~58 neighbours: κ = 1/2 halves the distance evaluations (2.9
-/// instead of 6.2 per neighbour) but costs more in cell look-ups than it
-/// saves; pruning the children of κ = 1 cells likewise (see the grid note in
-/// the issue tracker).
+/// it visits 3 or 4 cells per axis when κ = 1. Measured on the 3-D uniform
+/// sweep of the bench (N = 1e5, ~58 neighbours, one thread): κ = 1/2 halves
+/// the distance evaluations (2.9 instead of 6.2 per neighbour) but takes
+/// 1.4 µs per query against 1.0 µs, the extra cell look-ups costing more
+/// than the candidates they save; pruning the children of κ = 1 cells
+/// instead was slower for the same reason.
 const KAPPA: f64 = 1.0;
 
 /// Particles per cell of the dense offset table on average (at least): the

@@ -41,3 +41,8 @@ pub use error::GridError;
 pub use grid::NeighbourGrid;
 pub use simbox::{Axis, SimBox};
 pub use skin::{max_displacement, Skin};
+
+/// The README's example, compiled and run as a doc test.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

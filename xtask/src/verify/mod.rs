@@ -4,6 +4,7 @@
 //! A new case is a type implementing [`Case`] plus one line in [`registry`];
 //! the driver, the table and the exit status need no change.
 
+mod grid;
 mod kernel;
 
 use std::fmt::Write as _;
@@ -131,6 +132,7 @@ impl<C: Case> Runnable for C {
 pub fn registry() -> Vec<Box<dyn Runnable>> {
     let mut cases: Vec<Box<dyn Runnable>> = Vec::new();
     kernel::register(&mut cases);
+    grid::register(&mut cases);
     cases
 }
 
