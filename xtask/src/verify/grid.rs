@@ -35,8 +35,8 @@ impl<const D: usize> Case for BruteForce<D> {
 
     fn prepare(&self, mode: Mode) -> Setup<D> {
         let n = match mode {
-            Mode::Quick => 1500,
-            Mode::Full => 6000,
+            Mode::Quick => 3000,
+            Mode::Full => 8000,
         };
         let mut s = 0x5851_f42d_4c95_7f2d_u64 ^ D as u64;
         let mut next = move || {
@@ -45,7 +45,8 @@ impl<const D: usize> Case for BruteForce<D> {
                 .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        // ~30 neighbours at the median radius in every dimension.
+        // ~30 neighbours at the median radius in every dimension; the largest
+        // radius (3.2x the median) stays below half the box for N >= 3000.
         let base = match D {
             1 => 15.0 / n as f64,
             2 => (30.0 / (std::f64::consts::PI * n as f64)).sqrt(),
