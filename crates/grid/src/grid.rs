@@ -756,6 +756,63 @@ impl<const D: usize> NeighbourGrid<D> {
         Ok(self.gather_unchecked(positions, radii, i, f))
     }
 
+    /// Gather query around an arbitrary `point` with an arbitrary `radius`
+    /// (not necessarily a particle's): calls `f(j, point − r_j, distance)`
+    /// for every j closer than `radius`. Used to widen a search while
+    /// iterating h. The radius must be finite, ≥ 0 and, on periodic axes,
+    /// below half the box.
+    pub fn gather_point<F>(
+        &self,
+        positions: &[SVector<f64, D>],
+        point: &SVector<f64, D>,
+        radius: f64,
+        mut f: F,
+    ) -> Result<usize, GridError>
+    where
+        F: FnMut(usize, &SVector<f64, D>, f64),
+    {
+        if positions.len() != self.n {
+            return Err(GridError::LengthMismatch {
+                positions: positions.len(),
+                radii: self.n,
+            });
+        }
+        for (axis, value) in point.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(GridError::NonFinitePosition {
+                    particle: usize::MAX,
+                    axis,
+                    value: *value,
+                });
+            }
+        }
+        if !(radius.is_finite() && radius >= 0.0) {
+            return Err(GridError::InvalidRadius {
+                particle: usize::MAX,
+                value: radius,
+            });
+        }
+        for axis in 0..D {
+            if self.period[axis] > 0.0 && radius + self.skin >= 0.5 * self.period[axis] {
+                return Err(GridError::RadiusTooLarge {
+                    particle: usize::MAX,
+                    radius: radius + self.skin,
+                    axis,
+                    half: 0.5 * self.period[axis],
+                });
+            }
+        }
+        let reach = radius + self.skin;
+        let r2 = radius * radius;
+        let (st, probe) = self.stencil(point, reach, self.level_for(reach));
+        let mut evaluated = 0;
+        self.for_each_cell(&probe, reach, &st, |loc, _| {
+            let mut visit = |j: usize, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
+            evaluated += self.scan(&probe, loc, st.level, positions, |_| r2, &mut visit);
+        });
+        Ok(evaluated)
+    }
+
     #[inline]
     fn gather_unchecked<F>(
         &self,

@@ -1,0 +1,287 @@
+//! Density, smoothing length and the grad-h terms, with ∇·v and ∇×v in
+//! the same pass.
+
+use crate::{Particles, SphError};
+use hydrokit_grid::{NeighbourGrid, SimBox};
+use hydrokit_kernel::Kernel;
+use nalgebra::SVector;
+use rayon::prelude::*;
+
+/// Settings of the h–ρ iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DensityConfig {
+    /// η in h = η (m/ρ)^(1/d).
+    pub eta: f64,
+    /// Relative tolerance on h: |h − η (m/ρ(h))^(1/d)| / h.
+    pub tolerance: f64,
+    /// Iterations allowed per particle before it is reported.
+    pub max_iterations: usize,
+}
+
+impl DensityConfig {
+    /// The kernel's recommended η, tolerance 1e-4, 50 iterations.
+    pub fn for_kernel<K: Kernel<D>, const D: usize>(_kernel: &K) -> Self {
+        Self {
+            eta: K::DEFAULT_ETA,
+            tolerance: 1e-4,
+            max_iterations: 50,
+        }
+    }
+
+    fn validate(&self) -> Result<(), SphError> {
+        let bad = |name, value, reason| {
+            Err(SphError::InvalidParameter {
+                name,
+                value,
+                reason,
+            })
+        };
+        if !(self.eta.is_finite() && self.eta > 0.0) {
+            return bad("eta", self.eta, "must be finite and > 0");
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return bad("tolerance", self.tolerance, "must be finite and > 0");
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", 0.0, "must be >= 1");
+        }
+        Ok(())
+    }
+}
+
+/// What the density pass did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DensityReport {
+    /// Most iterations any particle needed.
+    pub max_iterations: usize,
+    /// Iterations summed over particles.
+    pub total_iterations: usize,
+    /// Mean number of neighbours inside the support (self included).
+    pub mean_neighbours: f64,
+}
+
+/// Search radius of the first neighbour gather, in units of the support
+/// radius at the current h: room for h to grow by 30% without a new search.
+const SEARCH_MARGIN: f64 = 1.3;
+
+/// One candidate neighbour, cached for the h iteration.
+#[derive(Clone, Copy)]
+struct Candidate<const D: usize> {
+    j: usize,
+    dx: SVector<f64, D>,
+    r: f64,
+}
+
+/// What one particle's solve produces.
+struct Solved {
+    h: f64,
+    rho: f64,
+    f: f64,
+    div_v: f64,
+    curl_v: f64,
+    iterations: usize,
+    neighbours: usize,
+}
+
+/// Density and smoothing length for every particle by Newton–Raphson on
+/// F(h) = ρ(h) − m (η/h)^d with a bisection fallback inside a bracket
+/// (Price 2012; as in Phantom's `dens`), then
+/// Ω_i = 1 − (∂h_i/∂ρ_i) Σ_j m_j ∂W_ij(h_i)/∂h_i with ∂h/∂ρ = −h/(dρ),
+/// f_i = 1/Ω_i (Springel & Hernquist 2002), and
+/// ∇·v_i = −(1/(Ω_i ρ_i)) Σ_j m_j v_ij·∇_i W_ij(h_i),
+/// ∇×v_i = (1/(Ω_i ρ_i)) Σ_j m_j v_ij × ∇_i W_ij(h_i).
+///
+/// The current `h` is the starting guess. A particle that does not meet the
+/// tolerance within `max_iterations` is an error naming it, its h and ρ;
+/// the particles are then left unchanged. Each particle's sums run over its
+/// neighbours in grid order, so results do not depend on the thread count.
+pub fn compute_density<K: Kernel<D>, const D: usize>(
+    kernel: &K,
+    simbox: &SimBox<D>,
+    particles: &mut Particles<D>,
+    config: &DensityConfig,
+) -> Result<DensityReport, SphError> {
+    config.validate()?;
+    particles.validate()?;
+    let n = particles.len();
+    let half_box = (0..D)
+        .filter_map(|a| simbox.period(a))
+        .fold(f64::INFINITY, f64::min)
+        * 0.5;
+    let cap = half_box * (1.0 - 1e-9);
+    let search: Vec<f64> = particles
+        .h
+        .iter()
+        .map(|&h| (K::SUPPORT * h * SEARCH_MARGIN).min(cap))
+        .collect();
+    let grid = NeighbourGrid::build(simbox, &particles.x, &search, 0.0)?;
+    let p = &*particles;
+    let solved: Vec<Result<Solved, SphError>> = (0..n)
+        .into_par_iter()
+        .with_min_len(64)
+        .map_init(Vec::new, |buf, i| {
+            solve_one(kernel, &grid, p, &search, config, cap, i, buf)
+        })
+        .collect();
+    let mut report = DensityReport {
+        max_iterations: 0,
+        total_iterations: 0,
+        mean_neighbours: 0.0,
+    };
+    let mut out = Vec::with_capacity(n);
+    for s in solved {
+        let s = s?;
+        report.max_iterations = report.max_iterations.max(s.iterations);
+        report.total_iterations += s.iterations;
+        report.mean_neighbours += s.neighbours as f64;
+        out.push(s);
+    }
+    if n > 0 {
+        report.mean_neighbours /= n as f64;
+    }
+    for (i, s) in out.into_iter().enumerate() {
+        particles.h[i] = s.h;
+        particles.rho[i] = s.rho;
+        particles.f[i] = s.f;
+        particles.div_v[i] = s.div_v;
+        particles.curl_v[i] = s.curl_v;
+    }
+    Ok(report)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn solve_one<K: Kernel<D>, const D: usize>(
+    kernel: &K,
+    grid: &NeighbourGrid<D>,
+    p: &Particles<D>,
+    search: &[f64],
+    config: &DensityConfig,
+    cap: f64,
+    i: usize,
+    buf: &mut Vec<Candidate<D>>,
+) -> Result<Solved, SphError> {
+    let d = D as f64;
+    let m_i = p.m[i];
+    let eta_d = config.eta.powi(D as i32);
+    let mut radius = search[i];
+    let gather = |buf: &mut Vec<Candidate<D>>, radius: f64| -> Result<(), SphError> {
+        buf.clear();
+        grid.gather_point(&p.x, &p.x[i], radius, |j, dx, r| {
+            buf.push(Candidate { j, dx: *dx, r })
+        })?;
+        Ok(())
+    };
+    gather(buf, radius)?;
+    let (mut lo, mut hi) = (0.0_f64, f64::INFINITY);
+    let mut h = p.h[i];
+    let mut last = (h, 0.0, f64::INFINITY);
+    for iteration in 1..=config.max_iterations {
+        if K::SUPPORT * h > radius {
+            radius = (K::SUPPORT * h * SEARCH_MARGIN).min(cap);
+            gather(buf, radius)?;
+        }
+        let (mut rho, mut drho_dh) = (0.0, 0.0);
+        for c in buf.iter() {
+            let v = kernel.eval(c.r, h);
+            rho += p.m[c.j] * v.w;
+            drho_dh += p.m[c.j] * v.dw_dh;
+        }
+        let h_rho = config.eta * (m_i / rho).powf(1.0 / d);
+        let residual = (h - h_rho).abs() / h;
+        last = (h, rho, residual);
+        if residual < config.tolerance {
+            return Ok(finish(kernel, p, i, h, rho, drho_dh, iteration, buf));
+        }
+        // Newton on F(h) = ρ(h) − m η^d / h^d inside the bracket [lo, hi].
+        let target = m_i * eta_d / h.powi(D as i32);
+        let f_h = rho - target;
+        let df = drho_dh + d * target / h;
+        if f_h < 0.0 {
+            lo = lo.max(h);
+        } else {
+            hi = hi.min(h);
+        }
+        let newton = h - f_h / df;
+        let mut next = if df > 0.0 && newton.is_finite() {
+            newton.clamp(0.5 * h, 2.0 * h)
+        } else {
+            f64::NAN
+        };
+        if !(next > lo && next < hi) {
+            next = if hi.is_finite() {
+                0.5 * (lo + hi)
+            } else {
+                2.0 * h.max(lo)
+            };
+        }
+        // The support may not reach half a periodic box: the largest h.
+        let h_max = cap / K::SUPPORT;
+        if next > h_max {
+            if h >= h_max {
+                return Err(SphError::Grid(hydrokit_grid::GridError::RadiusTooLarge {
+                    particle: i,
+                    radius: K::SUPPORT * next,
+                    axis: 0,
+                    half: cap,
+                }));
+            }
+            next = h_max;
+        }
+        h = next;
+    }
+    Err(SphError::NotConverged {
+        particle: i,
+        h: last.0,
+        rho: last.1,
+        residual: last.2,
+        iterations: config.max_iterations,
+    })
+}
+
+/// Ω, f = 1/Ω, ∇·v and ∇×v at the converged h.
+#[allow(clippy::too_many_arguments)]
+fn finish<K: Kernel<D>, const D: usize>(
+    kernel: &K,
+    p: &Particles<D>,
+    i: usize,
+    h: f64,
+    rho: f64,
+    drho_dh: f64,
+    iterations: usize,
+    buf: &[Candidate<D>],
+) -> Solved {
+    let omega = 1.0 + h / (D as f64 * rho) * drho_dh;
+    let mut div = 0.0;
+    let mut curl = [0.0; 3];
+    let mut neighbours = 0;
+    for c in buf {
+        if c.r >= K::SUPPORT * h {
+            continue;
+        }
+        neighbours += 1;
+        let grad = kernel.grad_w(&c.dx, c.r, h);
+        let v_ij = p.v[i] - p.v[c.j];
+        let m_j = p.m[c.j];
+        div -= m_j * v_ij.dot(&grad);
+        match D {
+            2 => curl[2] += m_j * (v_ij[0] * grad[1] - v_ij[1] * grad[0]),
+            3 => {
+                curl[0] += m_j * (v_ij[1] * grad[2] - v_ij[2] * grad[1]);
+                curl[1] += m_j * (v_ij[2] * grad[0] - v_ij[0] * grad[2]);
+                curl[2] += m_j * (v_ij[0] * grad[1] - v_ij[1] * grad[0]);
+            }
+            _ => {}
+        }
+    }
+    let norm = 1.0 / (omega * rho);
+    let curl_mag = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
+    Solved {
+        h,
+        rho,
+        f: 1.0 / omega,
+        div_v: div * norm,
+        curl_v: curl_mag * norm,
+        iterations,
+        neighbours,
+    }
+}

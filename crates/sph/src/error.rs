@@ -1,0 +1,60 @@
+//! The crate's error type.
+
+use hydrokit_grid::GridError;
+use thiserror::Error;
+
+/// What can go wrong in the SPH core.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SphError {
+    /// A particle field with a value outside its domain.
+    #[error("particle {particle}: {field} = {value} ({reason})")]
+    InvalidField {
+        /// Index of the particle.
+        particle: usize,
+        /// The field: `x`, `v`, `m`, `h`, `u`, `A`.
+        field: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What the value must be.
+        reason: &'static str,
+    },
+    /// A parameter (γ, c_s, η, a tolerance) outside its domain.
+    #[error("invalid {name} = {value}: {reason}")]
+    InvalidParameter {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        reason: &'static str,
+    },
+    /// Particle arrays of different lengths.
+    #[error("field {field} has {got} entries, expected {expected}")]
+    LengthMismatch {
+        /// The field.
+        field: &'static str,
+        /// Its length.
+        got: usize,
+        /// The number of particles.
+        expected: usize,
+    },
+    /// The h–ρ iteration of a particle did not converge.
+    #[error(
+        "particle {particle}: smoothing length did not converge in {iterations} iterations (h = {h}, rho = {rho}, relative residual {residual:e})"
+    )]
+    NotConverged {
+        /// Index of the particle.
+        particle: usize,
+        /// Last smoothing length.
+        h: f64,
+        /// Density at that h.
+        rho: f64,
+        /// |h − η (m/ρ)^(1/d)| / h at the last iterate.
+        residual: f64,
+        /// Iterations spent.
+        iterations: usize,
+    },
+    /// The neighbour grid refused the input.
+    #[error("neighbour grid: {0}")]
+    Grid(#[from] GridError),
+}

@@ -1,0 +1,185 @@
+//! The fused pair loop: pressure force with grad-h terms, the energy
+//! equation, and any extra pair term (artificial viscosity) in one pass.
+
+use crate::{Eos, Formulation, Particles, SphError};
+use hydrokit_grid::{NeighbourGrid, SimBox};
+use hydrokit_kernel::Kernel;
+use nalgebra::SVector;
+use rayon::prelude::*;
+
+/// One interacting pair as an extra pair term sees it. Gradients are with
+/// respect to r_i; `grad_i` uses h_i, `grad_j` uses h_j, so the symmetrised
+/// kernel gradient is their mean.
+#[derive(Debug, Clone, Copy)]
+pub struct Pair<'a, const D: usize> {
+    /// The particle whose rates are being summed.
+    pub i: usize,
+    /// Its neighbour.
+    pub j: usize,
+    /// r_ij = r_i − r_j (minimum image).
+    pub dx: SVector<f64, D>,
+    /// |r_ij|.
+    pub r: f64,
+    /// v_ij = v_i − v_j.
+    pub v_ij: SVector<f64, D>,
+    /// ∇_i W_ij(h_i).
+    pub grad_i: SVector<f64, D>,
+    /// ∇_i W_ij(h_j).
+    pub grad_j: SVector<f64, D>,
+    /// Every particle field (ρ, P, c, h, ∇·v, ...).
+    pub particles: &'a Particles<D>,
+}
+
+/// What an extra pair term adds to particle i.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairRates<const D: usize> {
+    /// Contribution to dv_i/dt.
+    pub dvdt: SVector<f64, D>,
+    /// Contribution to du_i/dt or dA_i/dt (the formulation's variable).
+    pub dthermal_dt: f64,
+}
+
+impl<const D: usize> PairRates<D> {
+    /// Nothing.
+    pub fn zero() -> Self {
+        Self {
+            dvdt: SVector::zeros(),
+            dthermal_dt: 0.0,
+        }
+    }
+}
+
+/// An extra term evaluated inside the force pair loop (artificial
+/// viscosity, conductivity, a user's own law). It must be antisymmetric in
+/// its force for momentum to be conserved. `()` is the empty term: it
+/// inlines to nothing, so a scene without shocks pays nothing.
+pub trait PairTerm<const D: usize>: Sync {
+    /// The rates this term adds to particle `pair.i` from `pair.j`.
+    fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D>;
+}
+
+impl<const D: usize> PairTerm<D> for () {
+    #[inline(always)]
+    fn rates(&self, _pair: &Pair<'_, D>) -> PairRates<D> {
+        PairRates::zero()
+    }
+}
+
+/// What the force pass did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ForceReport {
+    /// Pairs evaluated (each pair counted once per particle of it).
+    pub interactions: u64,
+    /// Whether the energy equation was evaluated.
+    pub energy_equation: bool,
+}
+
+/// Pressure, sound speed, accelerations and thermal rates.
+///
+/// First P_i and c_i from `eos` (P = (γ−1)ρu, P = Aρ^γ or P = c_s²ρ), then,
+/// over every pair with |r_ij| < max(SUPPORT h_i, SUPPORT h_j):
+///
+/// dv_i/dt = −Σ_j m_j [f_i P_i/ρ_i² ∇_i W_ij(h_i) + f_j P_j/ρ_j² ∇_i W_ij(h_j)]
+/// (Springel & Hernquist 2002; Price 2012), and in the energy formulation
+/// du_i/dt = f_i P_i/ρ_i² Σ_j m_j v_ij·∇_i W_ij(h_i) (seed). In the entropy
+/// formulation, and for an isothermal gas, no energy-equation work is done;
+/// dA/dt (or du/dt) is then only what `extra` adds. Needs ρ and f from
+/// [`crate::compute_density`]. Each particle sums its own pairs in grid
+/// order: no locks, and results independent of the thread count.
+pub fn compute_forces<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
+    kernel: &K,
+    simbox: &SimBox<D>,
+    eos: &Eos,
+    particles: &mut Particles<D>,
+    extra: &T,
+) -> Result<ForceReport, SphError> {
+    eos.validate()?;
+    particles.validate()?;
+    let n = particles.len();
+    for i in 0..n {
+        let rho = particles.rho[i];
+        if !(rho.is_finite() && rho > 0.0) {
+            return Err(SphError::InvalidField {
+                particle: i,
+                field: "rho",
+                value: rho,
+                reason: "must be > 0: run compute_density first",
+            });
+        }
+        let p = eos.pressure(particles.formulation, rho, particles.thermal[i]);
+        particles.p[i] = p;
+        particles.c[i] = eos.sound_speed(rho, p);
+    }
+    let energy =
+        particles.formulation == Formulation::Energy && matches!(eos, Eos::Adiabatic { .. });
+    let radii: Vec<f64> = particles.h.iter().map(|&h| K::SUPPORT * h).collect();
+    let grid = NeighbourGrid::build(simbox, &particles.x, &radii, 0.0)?;
+    let rates: Vec<(SVector<f64, D>, f64, u64)> = if energy {
+        pair_loop::<K, T, D, true>(kernel, &grid, particles, &radii, extra)
+    } else {
+        pair_loop::<K, T, D, false>(kernel, &grid, particles, &radii, extra)
+    };
+    let mut interactions = 0;
+    for (i, (a, du, count)) in rates.into_iter().enumerate() {
+        particles.dvdt[i] = a;
+        particles.dthermal_dt[i] = du;
+        interactions += count;
+    }
+    Ok(ForceReport {
+        interactions,
+        energy_equation: energy,
+    })
+}
+
+/// The loop itself, monomorphised on whether the energy equation is needed.
+fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
+    kernel: &K,
+    grid: &NeighbourGrid<D>,
+    p: &Particles<D>,
+    radii: &[f64],
+    extra: &T,
+) -> Vec<(SVector<f64, D>, f64, u64)> {
+    (0..p.len())
+        .into_par_iter()
+        .with_min_len(64)
+        .map(|i| {
+            let a_i = p.f[i] * p.p[i] / (p.rho[i] * p.rho[i]);
+            let h_i = p.h[i];
+            let mut acc = SVector::<f64, D>::zeros();
+            let mut work = 0.0;
+            let mut extra_thermal = 0.0;
+            let mut count = 0u64;
+            // The grid has been built from these arrays: the query cannot fail.
+            let _ = grid.symmetric_one(&p.x, radii, i, |j, dx, r| {
+                if j == i {
+                    return;
+                }
+                count += 1;
+                let grad_i = kernel.grad_w(dx, r, h_i);
+                let grad_j = kernel.grad_w(dx, r, p.h[j]);
+                let a_j = p.f[j] * p.p[j] / (p.rho[j] * p.rho[j]);
+                let m_j = p.m[j];
+                acc -= (grad_i * a_i + grad_j * a_j) * m_j;
+                let v_ij = p.v[i] - p.v[j];
+                if ENERGY {
+                    work += m_j * v_ij.dot(&grad_i);
+                }
+                let pair = Pair {
+                    i,
+                    j,
+                    dx: *dx,
+                    r,
+                    v_ij,
+                    grad_i,
+                    grad_j,
+                    particles: p,
+                };
+                let extra_rates = extra.rates(&pair);
+                acc += extra_rates.dvdt;
+                extra_thermal += extra_rates.dthermal_dt;
+            });
+            let dthermal = if ENERGY { a_i * work } else { 0.0 } + extra_thermal;
+            (acc, dthermal, count)
+        })
+        .collect()
+}

@@ -1,0 +1,50 @@
+//! The SPH core: particles, density and smoothing length with grad-h terms,
+//! equations of state, the entropy and energy formulations, and the
+//! momentum equation (seed, "Thermodynamics in SPH: entropy and energy").
+//!
+//! A step's physics is two passes over neighbours:
+//! 1. [`compute_density`]: ρ_i and h_i together (h_i = η (m_i/ρ_i)^(1/d) by
+//!    Newton–Raphson with a bisection fallback), the grad-h factor
+//!    f_i = 1/Ω_i, ∇·v_i and |∇×v_i|;
+//! 2. [`compute_forces`]: P_i and c_i from the [`Eos`], then one fused pair
+//!    loop for dv_i/dt and, in the energy formulation only, du_i/dt; an
+//!    extra [`PairTerm`] (artificial viscosity) joins the same loop, and
+//!    `()` adds nothing.
+//!
+//! Boundaries are periodic or open per axis (through `hydrokit-grid`);
+//! reflecting walls are not implemented yet.
+//!
+//! ```
+//! use hydrokit_grid::SimBox;
+//! use hydrokit_kernel::CubicSpline;
+//! use hydrokit_sph::*;
+//! use nalgebra::Vector1;
+//!
+//! // A uniform periodic 1-D lattice at rest.
+//! let n = 64;
+//! let dx = 1.0 / n as f64;
+//! let x = (0..n).map(|k| Vector1::new((k as f64 + 0.5) * dx)).collect();
+//! let mut p = Particles::new(x, vec![Vector1::zeros(); n], vec![dx; n], vec![1.5 * dx; n],
+//!     vec![1.0; n], Formulation::Energy)?;
+//! let simbox = SimBox::<1>::periodic([0.0], [1.0])?;
+//! compute_density(&CubicSpline, &simbox, &mut p, &DensityConfig::for_kernel::<_, 1>(&CubicSpline))?;
+//! compute_forces(&CubicSpline, &simbox, &Eos::adiabatic(1.4)?, &mut p, &())?;
+//! assert!((p.rho[0] - 1.0).abs() < 1e-3);
+//! assert!(p.dvdt.iter().all(|a| a.norm() < 1e-12));
+//! # Ok::<(), SphError>(())
+//! ```
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+mod density;
+mod eos;
+mod error;
+mod forces;
+mod particles;
+
+pub use density::{compute_density, DensityConfig, DensityReport};
+pub use eos::{Eos, Formulation};
+pub use error::SphError;
+pub use forces::{compute_forces, ForceReport, Pair, PairRates, PairTerm};
+pub use particles::Particles;

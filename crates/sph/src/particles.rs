@@ -1,0 +1,144 @@
+//! Particle storage: structure of arrays.
+
+use crate::{Formulation, SphError};
+use nalgebra::SVector;
+
+/// SPH particles in `D` dimensions, one `Vec` per field (structure of
+/// arrays, so that a loop over one field streams through memory).
+///
+/// Inputs are x, v, m, h and the thermal variable (u for
+/// [`Formulation::Energy`], A for [`Formulation::Entropy`]); the rest is
+/// filled by [`crate::compute_density`] and [`crate::compute_forces`].
+/// Fields are public for solvers that own the time loop; [`Particles::new`]
+/// and [`Particles::validate`] check them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Particles<const D: usize> {
+    /// Positions.
+    pub x: Vec<SVector<f64, D>>,
+    /// Velocities.
+    pub v: Vec<SVector<f64, D>>,
+    /// Masses.
+    pub m: Vec<f64>,
+    /// Smoothing lengths.
+    pub h: Vec<f64>,
+    /// Densities ρ_i = Σ_j m_j W(r_ij, h_i), self included.
+    pub rho: Vec<f64>,
+    /// Which variable `thermal` holds.
+    pub formulation: Formulation,
+    /// u (energy formulation) or A (entropy formulation).
+    pub thermal: Vec<f64>,
+    /// Pressures.
+    pub p: Vec<f64>,
+    /// Sound speeds.
+    pub c: Vec<f64>,
+    /// Grad-h factors f_i = 1/Ω_i.
+    pub f: Vec<f64>,
+    /// Accelerations dv_i/dt.
+    pub dvdt: Vec<SVector<f64, D>>,
+    /// du_i/dt or dA_i/dt.
+    pub dthermal_dt: Vec<f64>,
+    /// ∇·v_i.
+    pub div_v: Vec<f64>,
+    /// |∇×v_i| (0 in 1-D; the scalar curl's modulus in 2-D).
+    pub curl_v: Vec<f64>,
+}
+
+impl<const D: usize> Particles<D> {
+    /// Particles from their state; every value is checked (finite x and v,
+    /// m > 0, h > 0, thermal ≥ 0) and an error names the first bad one.
+    pub fn new(
+        x: Vec<SVector<f64, D>>,
+        v: Vec<SVector<f64, D>>,
+        m: Vec<f64>,
+        h: Vec<f64>,
+        thermal: Vec<f64>,
+        formulation: Formulation,
+    ) -> Result<Self, SphError> {
+        let n = x.len();
+        let p = Particles {
+            x,
+            v,
+            m,
+            h,
+            rho: vec![0.0; n],
+            formulation,
+            thermal,
+            p: vec![0.0; n],
+            c: vec![0.0; n],
+            f: vec![1.0; n],
+            dvdt: vec![SVector::zeros(); n],
+            dthermal_dt: vec![0.0; n],
+            div_v: vec![0.0; n],
+            curl_v: vec![0.0; n],
+        };
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Checks lengths and the domains of the input fields.
+    pub fn validate(&self) -> Result<(), SphError> {
+        let n = self.x.len();
+        for (field, len) in [
+            ("v", self.v.len()),
+            ("m", self.m.len()),
+            ("h", self.h.len()),
+            ("thermal", self.thermal.len()),
+            ("rho", self.rho.len()),
+            ("p", self.p.len()),
+            ("c", self.c.len()),
+            ("f", self.f.len()),
+            ("dvdt", self.dvdt.len()),
+            ("dthermal_dt", self.dthermal_dt.len()),
+            ("div_v", self.div_v.len()),
+            ("curl_v", self.curl_v.len()),
+        ] {
+            if len != n {
+                return Err(SphError::LengthMismatch {
+                    field,
+                    got: len,
+                    expected: n,
+                });
+            }
+        }
+        let thermal_name = match self.formulation {
+            Formulation::Energy => "u",
+            Formulation::Entropy => "A",
+        };
+        for i in 0..n {
+            let bad = |field, value, reason| {
+                Err(SphError::InvalidField {
+                    particle: i,
+                    field,
+                    value,
+                    reason,
+                })
+            };
+            if let Some(value) = self.x[i].iter().find(|c| !c.is_finite()) {
+                return bad("x", *value, "must be finite");
+            }
+            if let Some(value) = self.v[i].iter().find(|c| !c.is_finite()) {
+                return bad("v", *value, "must be finite");
+            }
+            if !(self.m[i].is_finite() && self.m[i] > 0.0) {
+                return bad("m", self.m[i], "must be finite and > 0");
+            }
+            if !(self.h[i].is_finite() && self.h[i] > 0.0) {
+                return bad("h", self.h[i], "must be finite and > 0");
+            }
+            if !(self.thermal[i].is_finite() && self.thermal[i] >= 0.0) {
+                return bad(thermal_name, self.thermal[i], "must be finite and >= 0");
+            }
+        }
+        Ok(())
+    }
+}
