@@ -29,7 +29,7 @@
 //! let simbox = SimBox::<1>::periodic([0.0], [1.0])?;
 //! compute_density(&CubicSpline, &simbox, &mut p, &DensityConfig::for_kernel::<_, 1>(&CubicSpline))?;
 //! compute_forces(&CubicSpline, &simbox, &Eos::adiabatic(1.4)?, &mut p, &())?;
-//! assert!((p.rho[0] - 1.0).abs() < 1e-3);
+//! assert!((p.rho[0] - 1.0).abs() < 5e-3); // lattice error of M4 at η = 1.2: ~2e-3
 //! assert!(p.dvdt.iter().all(|a| a.norm() < 1e-12));
 //! # Ok::<(), SphError>(())
 //! ```
