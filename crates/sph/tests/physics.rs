@@ -354,7 +354,7 @@ fn energy_formulation_converges_to_the_entropy_solution() {
     )
     .unwrap();
     // du/dt at time t for thermal state u.
-    let mut rate = |t: f64, u: &[f64], p: &mut Particles<2>| -> Vec<f64> {
+    let rate = |t: f64, u: &[f64], p: &mut Particles<2>| -> Vec<f64> {
         for i in 0..n {
             p.x[i] = x0[i] * s(t);
             p.v[i] = x0[i] * s_dot;
