@@ -104,10 +104,13 @@ pub fn compute_density<K: Kernel<D>, const D: usize>(
     config.validate()?;
     particles.validate()?;
     let n = particles.len();
-    let half_box = (0..D)
-        .filter_map(|a| simbox.period(a))
-        .fold(f64::INFINITY, f64::min)
-        * 0.5;
+    // The periodic axis with the shortest period limits the support.
+    let (tight_axis, half_box) = (0..D)
+        .filter_map(|a| simbox.period(a).map(|l| (a, 0.5 * l)))
+        .fold(
+            (0, f64::INFINITY),
+            |best, c| if c.1 < best.1 { c } else { best },
+        );
     let cap = half_box * (1.0 - 1e-9);
     let search: Vec<f64> = particles
         .h
@@ -120,7 +123,7 @@ pub fn compute_density<K: Kernel<D>, const D: usize>(
         .into_par_iter()
         .with_min_len(64)
         .map_init(Vec::new, |buf, i| {
-            solve_one(kernel, &grid, p, &search, config, cap, i, buf)
+            solve_one(kernel, &grid, p, &search, config, (cap, tight_axis), i, buf)
         })
         .collect();
     let mut report = DensityReport {
@@ -156,7 +159,7 @@ fn solve_one<K: Kernel<D>, const D: usize>(
     p: &Particles<D>,
     search: &[f64],
     config: &DensityConfig,
-    cap: f64,
+    (cap, tight_axis): (f64, usize),
     i: usize,
     buf: &mut Vec<Candidate<D>>,
 ) -> Result<Solved, SphError> {
@@ -221,7 +224,7 @@ fn solve_one<K: Kernel<D>, const D: usize>(
                 return Err(SphError::Grid(hydrokit_grid::GridError::RadiusTooLarge {
                     particle: i,
                     radius: K::SUPPORT * next,
-                    axis: 0,
+                    axis: tight_axis,
                     half: cap,
                 }));
             }

@@ -48,3 +48,8 @@ pub use eos::{Eos, Formulation};
 pub use error::SphError;
 pub use forces::{compute_forces, ForceReport, Pair, PairRates, PairTerm};
 pub use particles::Particles;
+
+/// The README's example, compiled and run as a doc test.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
