@@ -318,3 +318,45 @@ fn bad_input_is_refused_with_the_particle_named() {
         })
     ));
 }
+
+#[test]
+fn point_queries_match_brute_force() {
+    let mut s = 17u64;
+    let mut next = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for periodic in [true, false] {
+        let simbox = unit_box::<3>([periodic; 3]);
+        let x: Vec<SVector<f64, 3>> = (0..500).map(|_| SVector::from_fn(|_, _| next())).collect();
+        let r: Vec<f64> = (0..500).map(|_| 0.02 + 0.1 * next()).collect();
+        let grid = NeighbourGrid::build(&simbox, &x, &r, 0.0).unwrap();
+        for _ in 0..200 {
+            let point = SVector::<f64, 3>::from_fn(|_, _| next());
+            let radius = 0.3 * next();
+            let mut got = Vec::new();
+            grid.gather_point(&x, &point, radius, |j, dx, d| got.push((j, *dx, d)))
+                .unwrap();
+            got.sort_by_key(|g| g.0);
+            let want: Vec<usize> = (0..x.len())
+                .filter(|&j| simbox.separation(&point, &x[j]).norm_squared() < radius * radius)
+                .collect();
+            assert_eq!(got.iter().map(|g| g.0).collect::<Vec<_>>(), want);
+            for (j, dx, d) in got {
+                assert_eq!(dx, simbox.separation(&point, &x[j]));
+                assert_eq!(d, dx.norm());
+            }
+        }
+        if periodic {
+            assert!(matches!(
+                grid.gather_point(&x, &SVector::repeat(0.5), 0.5, |_, _, _| {}),
+                Err(GridError::RadiusTooLarge { .. })
+            ));
+        }
+        assert!(grid
+            .gather_point(&x, &SVector::repeat(f64::NAN), 0.1, |_, _, _| {})
+            .is_err());
+    }
+}
