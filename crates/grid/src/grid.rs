@@ -936,21 +936,27 @@ impl<const D: usize> NeighbourGrid<D> {
         T: Send,
         F: Fn(usize, &mut T, usize, &SVector<f64, D>, f64) + Sync,
     {
-        self.check_query(positions, radii)?;
-        self.check_output(out.len())?;
-        Ok(out
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(256)
-            .map(|(i, acc)| {
-                self.gather_unchecked(positions, radii, i, |j, dx, r| f(i, acc, j, dx, r)) as u64
-            })
-            .sum())
+        self.par_query::<T, F, false>(positions, radii, out, f)
     }
 
     /// Symmetric query over every particle in parallel, as
     /// [`NeighbourGrid::par_gather`] with |r_ij| < max(r_i, r_j).
     pub fn par_symmetric<T, F>(
+        &self,
+        positions: &[SVector<f64, D>],
+        radii: &[f64],
+        out: &mut [T],
+        f: F,
+    ) -> Result<u64, GridError>
+    where
+        T: Send,
+        F: Fn(usize, &mut T, usize, &SVector<f64, D>, f64) + Sync,
+    {
+        self.par_query::<T, F, true>(positions, radii, out, f)
+    }
+
+    /// The parallel sweep behind both, monomorphised on the query kind.
+    fn par_query<T, F, const SYMMETRIC: bool>(
         &self,
         positions: &[SVector<f64, D>],
         radii: &[f64],
@@ -968,7 +974,13 @@ impl<const D: usize> NeighbourGrid<D> {
             .enumerate()
             .with_min_len(256)
             .map(|(i, acc)| {
-                self.symmetric_unchecked(positions, radii, i, |j, dx, r| f(i, acc, j, dx, r)) as u64
+                let visit = |j: usize, dx: &SVector<f64, D>, r: f64| f(i, acc, j, dx, r);
+                let evaluated = if SYMMETRIC {
+                    self.symmetric_unchecked(positions, radii, i, visit)
+                } else {
+                    self.gather_unchecked(positions, radii, i, visit)
+                };
+                evaluated as u64
             })
             .sum())
     }
