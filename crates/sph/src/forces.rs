@@ -37,6 +37,9 @@ pub struct PairRates<const D: usize> {
     pub dvdt: SVector<f64, D>,
     /// Contribution to du_i/dt or dA_i/dt (the formulation's variable).
     pub dthermal_dt: f64,
+    /// The pair's signal speed; particle i keeps the largest, with c_i as
+    /// the floor, in [`Particles::v_sig`] for the timestep criterion.
+    pub signal: f64,
 }
 
 impl<const D: usize> PairRates<D> {
@@ -45,6 +48,7 @@ impl<const D: usize> PairRates<D> {
         Self {
             dvdt: SVector::zeros(),
             dthermal_dt: 0.0,
+            signal: 0.0,
         }
     }
 }
@@ -114,21 +118,30 @@ pub fn compute_forces<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         particles.formulation == Formulation::Energy && matches!(eos, Eos::Adiabatic { .. });
     let radii: Vec<f64> = particles.h.iter().map(|&h| K::SUPPORT * h).collect();
     let grid = NeighbourGrid::build(simbox, &particles.x, &radii, 0.0)?;
-    let rates: Vec<(SVector<f64, D>, f64, u64)> = if energy {
+    let rates: Vec<LoopOut<D>> = if energy {
         pair_loop::<K, T, D, true>(kernel, &grid, particles, &radii, extra)
     } else {
         pair_loop::<K, T, D, false>(kernel, &grid, particles, &radii, extra)
     };
     let mut interactions = 0;
-    for (i, (a, du, count)) in rates.into_iter().enumerate() {
-        particles.dvdt[i] = a;
-        particles.dthermal_dt[i] = du;
-        interactions += count;
+    for (i, out) in rates.into_iter().enumerate() {
+        particles.dvdt[i] = out.dvdt;
+        particles.dthermal_dt[i] = out.dthermal_dt;
+        particles.v_sig[i] = out.v_sig;
+        interactions += out.pairs;
     }
     Ok(ForceReport {
         interactions,
         energy_equation: energy,
     })
+}
+
+/// One particle's sums.
+struct LoopOut<const D: usize> {
+    dvdt: SVector<f64, D>,
+    dthermal_dt: f64,
+    v_sig: f64,
+    pairs: u64,
 }
 
 /// The loop itself, monomorphised on whether the energy equation is needed.
@@ -138,7 +151,7 @@ fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
     p: &Particles<D>,
     radii: &[f64],
     extra: &T,
-) -> Vec<(SVector<f64, D>, f64, u64)> {
+) -> Vec<LoopOut<D>> {
     (0..p.len())
         .into_par_iter()
         .with_min_len(64)
@@ -148,6 +161,7 @@ fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
             let mut acc = SVector::<f64, D>::zeros();
             let mut work = 0.0;
             let mut extra_thermal = 0.0;
+            let mut v_sig = p.c[i];
             let mut count = 0u64;
             // The grid has been built from these arrays: the query cannot fail.
             let _ = grid.symmetric_one(&p.x, radii, i, |j, dx, r| {
@@ -177,9 +191,15 @@ fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
                 let extra_rates = extra.rates(&pair);
                 acc += extra_rates.dvdt;
                 extra_thermal += extra_rates.dthermal_dt;
+                v_sig = v_sig.max(extra_rates.signal);
             });
             let dthermal = if ENERGY { a_i * work } else { 0.0 } + extra_thermal;
-            (acc, dthermal, count)
+            LoopOut {
+                dvdt: acc,
+                dthermal_dt: dthermal,
+                v_sig,
+                pairs: count,
+            }
         })
         .collect()
 }

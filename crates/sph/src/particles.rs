@@ -41,6 +41,9 @@ pub struct Particles<const D: usize> {
     pub div_v: Vec<f64>,
     /// |∇×v_i| (0 in 1-D; the scalar curl's modulus in 2-D).
     pub curl_v: Vec<f64>,
+    /// Signal speed: the largest of c_i and the extra pair term's pair
+    /// signal speeds (e.g. c_i + c_j − β w_ij), for the timestep criterion.
+    pub v_sig: Vec<f64>,
 }
 
 impl<const D: usize> Particles<D> {
@@ -70,6 +73,7 @@ impl<const D: usize> Particles<D> {
             dthermal_dt: vec![0.0; n],
             div_v: vec![0.0; n],
             curl_v: vec![0.0; n],
+            v_sig: vec![0.0; n],
         };
         p.validate()?;
         Ok(p)
@@ -101,6 +105,7 @@ impl<const D: usize> Particles<D> {
             ("dthermal_dt", self.dthermal_dt.len()),
             ("div_v", self.div_v.len()),
             ("curl_v", self.curl_v.len()),
+            ("v_sig", self.v_sig.len()),
         ] {
             if len != n {
                 return Err(SphError::LengthMismatch {

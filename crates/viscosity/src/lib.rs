@@ -1,0 +1,79 @@
+//! Artificial viscosity for SPH (seed, "Artificial viscosity"), plugged into
+//! the fused pair loop of `hydrokit-sph` through its `PairTerm` trait: no
+//! second pass over neighbours, and a run without viscosity passes `()` and
+//! runs none of this code.
+//!
+//! * [`Law`]: Π_ij for an approaching pair. [`Monaghan`] is the standard
+//!   Π_ij = (−α c_ij μ_ij + β μ_ij²)/ρ_ij with
+//!   μ_ij = h_ij v_ij·r_ij/(|r_ij|² + ε h_ij²) (Monaghan 1992; the seed);
+//!   [`SignalVelocity`] is Monaghan's (1997) Π_ij = −α v_sig w_ij/ρ̄_ij with
+//!   v_sig = c_i + c_j − β w_ij, w_ij = v_ij·r̂_ij. Π_ij = 0 for receding pairs.
+//! * [`Switch`]: the per-particle α_i and limiter: [`ConstantAlpha`],
+//!   [`Balsara`] (the seed's "rot v" term), [`MorrisMonaghan`]
+//!   (time-dependent α).
+//! * [`Viscosity`]: law + switch as a `PairTerm`:
+//!   dv_i/dt = −Σ_j m_j Π_ij ∇_i W̄_ij, W̄_ij = ½[W_ij(h_i) + W_ij(h_j)];
+//!   du_i/dt = ½ Σ_j m_j Π_ij v_ij·∇_i W̄_ij (energy formulation) or
+//!   dA_i/dt = ½ (γ−1)/ρ_i^(γ−1) Σ_j m_j Π_ij v_ij·∇_i W̄_ij (entropy).
+//!
+//! Pair means c_ij, h_ij, ρ_ij are arithmetic (seed); α_ij = ½(α_i + α_j)
+//! and the limiter enters as ½(f_i + f_j), so Π_ij = Π_ji and the force is
+//! antisymmetric: momentum is conserved, and the heating balances the work
+//! of the viscous force exactly.
+//!
+//! Not yet here: the Cullen & Dehnen (2010) switch, Price (2008)
+//! artificial conductivity, and selection by name from a scene.
+
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+mod law;
+mod switch;
+mod term;
+
+pub use law::{Law, Monaghan, PairState, SignalVelocity};
+pub use switch::{Balsara, ConstantAlpha, MorrisMonaghan, Switch};
+pub use term::Viscosity;
+
+use thiserror::Error;
+
+/// A viscosity parameter outside its domain.
+#[derive(Debug, Clone, PartialEq, Error)]
+#[error("invalid {name} = {value}: {reason}")]
+pub struct ViscosityError {
+    /// The parameter (`alpha`, `beta`, `epsilon`, `gamma`, ...).
+    pub name: &'static str,
+    /// Its value.
+    pub value: f64,
+    /// What it must be.
+    pub reason: &'static str,
+}
+
+pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, ViscosityError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(ViscosityError {
+            name,
+            value,
+            reason: "must be finite and >= 0",
+        })
+    }
+}
+
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, ViscosityError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ViscosityError {
+            name,
+            value,
+            reason: "must be finite and > 0",
+        })
+    }
+}
+
+/// The README's example, compiled and run as a doc test.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -1,0 +1,174 @@
+//! Switches: the per-particle α_i and limiter f_i.
+
+use crate::{non_negative, positive, ViscosityError};
+use hydrokit_sph::Particles;
+
+/// Per-particle viscosity coefficients for one force evaluation. The pair
+/// uses α_ij = ½(α_i + α_j) and scales Π_ij by ½(f_i + f_j), so Π stays
+/// symmetric.
+pub trait Switch: Sync + Send {
+    /// α_i.
+    fn alpha(&self, i: usize) -> f64;
+    /// The limiter f_i (1 if the switch has none).
+    #[inline(always)]
+    fn limiter(&self, _i: usize) -> f64 {
+        1.0
+    }
+}
+
+/// The same α for every particle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConstantAlpha {
+    alpha: f64,
+}
+
+impl ConstantAlpha {
+    /// α ≥ 0 (typically 0.5–1; the seed).
+    pub fn new(alpha: f64) -> Result<Self, ViscosityError> {
+        Ok(Self {
+            alpha: non_negative("alpha", alpha)?,
+        })
+    }
+}
+
+impl Switch for ConstantAlpha {
+    #[inline(always)]
+    fn alpha(&self, _i: usize) -> f64 {
+        self.alpha
+    }
+}
+
+/// Balsara (1995) curl-v limiter, the seed's "rot v" term:
+/// f_i = |∇·v_i| / (|∇·v_i| + |∇×v_i| + 1e-4 c_i/h_i), so viscosity fades in
+/// shear and rotation and stays on in compression.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Balsara {
+    alpha: f64,
+    factor: Vec<f64>,
+}
+
+impl Balsara {
+    /// A limiter on a constant α ≥ 0; call [`Balsara::update`] after each
+    /// density pass.
+    pub fn new(alpha: f64) -> Result<Self, ViscosityError> {
+        Ok(Self {
+            alpha: non_negative("alpha", alpha)?,
+            factor: Vec::new(),
+        })
+    }
+
+    /// f_i from the ∇·v, ∇×v, c and h of the last density and force passes.
+    pub fn update<const D: usize>(&mut self, p: &Particles<D>) {
+        self.factor = (0..p.len())
+            .map(|i| {
+                let div = p.div_v[i].abs();
+                let denom = div + p.curl_v[i] + 1e-4 * p.c[i] / p.h[i];
+                if denom > 0.0 {
+                    div / denom
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+    }
+
+    /// The factors f_i.
+    pub fn factors(&self) -> &[f64] {
+        &self.factor
+    }
+}
+
+impl Switch for Balsara {
+    #[inline(always)]
+    fn alpha(&self, _i: usize) -> f64 {
+        self.alpha
+    }
+    #[inline(always)]
+    fn limiter(&self, i: usize) -> f64 {
+        self.factor.get(i).copied().unwrap_or(1.0)
+    }
+}
+
+/// Morris & Monaghan (1997) time-dependent α_i:
+/// dα_i/dt = max(−∇·v_i, 0)(α_max − α_i) − (α_i − α_min)/τ_i,
+/// τ_i = h_i/(σ c_i), so α rises in converging flow and decays to α_min
+/// over a few sound-crossing times of a kernel elsewhere.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MorrisMonaghan {
+    alpha_min: f64,
+    alpha_max: f64,
+    sigma: f64,
+    alpha: Vec<f64>,
+}
+
+impl MorrisMonaghan {
+    /// 0 ≤ α_min ≤ α_max and σ > 0 (Morris & Monaghan: α_min = 0.1,
+    /// α_max = 1.5 in later use, σ ≈ 0.1–0.2); every particle starts at
+    /// `alpha_start`.
+    pub fn new(
+        n: usize,
+        alpha_min: f64,
+        alpha_max: f64,
+        sigma: f64,
+        alpha_start: f64,
+    ) -> Result<Self, ViscosityError> {
+        non_negative("alpha_min", alpha_min)?;
+        non_negative("alpha_max", alpha_max)?;
+        if alpha_max < alpha_min {
+            return Err(ViscosityError {
+                name: "alpha_max",
+                value: alpha_max,
+                reason: "must be >= alpha_min",
+            });
+        }
+        positive("sigma", sigma)?;
+        non_negative("alpha_start", alpha_start)?;
+        Ok(Self {
+            alpha_min,
+            alpha_max,
+            sigma,
+            alpha: vec![alpha_start; n],
+        })
+    }
+
+    /// The current α_i.
+    pub fn alphas(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// dα_i/dt at the current state (∇·v, c, h from the last passes).
+    pub fn rate<const D: usize>(&self, p: &Particles<D>) -> Vec<f64> {
+        (0..p.len())
+            .map(|i| {
+                let (source, tau) = self.coefficients(p, i);
+                source * (self.alpha_max - self.alpha[i]) - (self.alpha[i] - self.alpha_min) / tau
+            })
+            .collect()
+    }
+
+    /// Advances every α_i by `dt` with the source and τ frozen over the
+    /// step. The equation is linear in α, so the step is its exact
+    /// solution: α → α_eq + (α − α_eq) e^(−k dt), k = S + 1/τ,
+    /// α_eq = (S α_max + α_min/τ)/k; stable for any dt.
+    pub fn advance<const D: usize>(&mut self, p: &Particles<D>, dt: f64) {
+        for i in 0..self.alpha.len().min(p.len()) {
+            let (source, tau) = self.coefficients(p, i);
+            let k = source + 1.0 / tau;
+            let eq = (source * self.alpha_max + self.alpha_min / tau) / k;
+            self.alpha[i] = eq + (self.alpha[i] - eq) * (-k * dt).exp();
+        }
+    }
+
+    fn coefficients<const D: usize>(&self, p: &Particles<D>, i: usize) -> (f64, f64) {
+        let source = (-p.div_v[i]).max(0.0);
+        let tau = p.h[i] / (self.sigma * p.c[i]);
+        (source, tau)
+    }
+}
+
+impl Switch for MorrisMonaghan {
+    #[inline(always)]
+    fn alpha(&self, i: usize) -> f64 {
+        self.alpha.get(i).copied().unwrap_or(self.alpha_max)
+    }
+}

@@ -1,0 +1,364 @@
+//! Conservation, positivity and switch behaviour of the artificial viscosity.
+
+use hydrokit_grid::SimBox;
+use hydrokit_kernel::{CubicSpline, Kernel};
+use hydrokit_sph::*;
+use hydrokit_viscosity::*;
+use nalgebra::{SVector, Vector2};
+
+fn lcg(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed;
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+const GAMMA: f64 = 5.0 / 3.0;
+
+/// Random particles with converged density; velocities random, or set by `flow`.
+fn state<const D: usize>(n: usize, seed: u64, formulation: Formulation) -> Particles<D> {
+    let mut u = lcg(seed);
+    let x: Vec<SVector<f64, D>> = (0..n).map(|_| SVector::from_fn(|_, _| u() - 0.5)).collect();
+    let v = (0..n).map(|_| SVector::from_fn(|_, _| u() - 0.5)).collect();
+    let m = (0..n).map(|_| (0.5 + u()) / n as f64).collect();
+    let spacing = (1.0 / n as f64).powf(1.0 / D as f64);
+    let th = (0..n).map(|_| 0.5 + u()).collect();
+    let mut p = Particles::new(x, v, m, vec![1.2 * spacing; n], th, formulation).unwrap();
+    compute_density(
+        &CubicSpline,
+        &SimBox::open(),
+        &mut p,
+        &DensityConfig::for_kernel::<_, D>(&CubicSpline),
+    )
+    .unwrap();
+    p
+}
+
+fn forces<const D: usize, T: PairTerm<D>>(p: &mut Particles<D>, extra: &T) {
+    compute_forces(
+        &CubicSpline,
+        &SimBox::open(),
+        &Eos::adiabatic(GAMMA).unwrap(),
+        p,
+        extra,
+    )
+    .unwrap();
+}
+
+/// The viscous parts of dv/dt and dthermal/dt: with minus without.
+fn viscous<const D: usize, T: PairTerm<D>>(
+    p: &Particles<D>,
+    visc: &T,
+) -> (Vec<SVector<f64, D>>, Vec<f64>, Particles<D>) {
+    let mut bare = p.clone();
+    forces(&mut bare, &());
+    let mut with = p.clone();
+    forces(&mut with, visc);
+    let dv = (0..p.len()).map(|i| with.dvdt[i] - bare.dvdt[i]).collect();
+    let dth = (0..p.len())
+        .map(|i| with.dthermal_dt[i] - bare.dthermal_dt[i])
+        .collect();
+    (dv, dth, with)
+}
+
+fn check_conservation<const D: usize, L: Law + Clone>(law: L) {
+    for formulation in [Formulation::Energy, Formulation::Entropy] {
+        let p = state::<D>(300, 21 + D as u64, formulation);
+        let mut with_c = p.clone();
+        forces(&mut with_c, &()); // sound speeds for the switch
+        let mut bal = Balsara::new(1.0).unwrap();
+        bal.update(&with_c);
+        let visc = Viscosity::new(law.clone(), bal, GAMMA).unwrap();
+        let (dv, dth, with) = viscous(&with_c, &visc);
+        // Momentum, with pressure and viscosity together.
+        let mut total = SVector::<f64, D>::zeros();
+        let mut scale = 0.0;
+        for i in 0..p.len() {
+            total += with.dvdt[i] * p.m[i];
+            scale += p.m[i] * with.dvdt[i].norm();
+        }
+        assert!(
+            total.norm() <= 1e-13 * scale,
+            "{D}-D momentum {:e} of {scale:e}",
+            total.norm()
+        );
+        // Viscous work balances viscous heating, in u or through A.
+        let (mut e, mut e_scale) = (0.0, 0.0);
+        for i in 0..p.len() {
+            let kin = p.m[i] * p.v[i].dot(&dv[i]);
+            let du = match formulation {
+                Formulation::Energy => dth[i],
+                Formulation::Entropy => p.rho[i].powf(GAMMA - 1.0) / (GAMMA - 1.0) * dth[i],
+            };
+            e += kin + p.m[i] * du;
+            e_scale += kin.abs() + (p.m[i] * du).abs();
+        }
+        assert!(e_scale > 0.0);
+        assert!(
+            e.abs() <= 1e-13 * e_scale,
+            "{D}-D {formulation:?}: energy {e:e} of {e_scale:e}"
+        );
+        // The signal speed is exported and at least c.
+        assert!((0..p.len()).all(|i| with.v_sig[i] >= with.c[i]));
+        assert!((0..p.len()).any(|i| with.v_sig[i] > with.c[i]));
+    }
+}
+
+#[test]
+fn momentum_and_energy_are_conserved_with_viscosity() {
+    check_conservation::<1, _>(Monaghan::default());
+    check_conservation::<2, _>(Monaghan::default());
+    check_conservation::<3, _>(Monaghan::default());
+    check_conservation::<2, _>(SignalVelocity::default());
+    check_conservation::<3, _>(SignalVelocity::default());
+}
+
+fn with_flow<const D: usize>(sign: f64) -> Particles<D> {
+    let mut p = state::<D>(300, 5, Formulation::Energy);
+    for i in 0..p.len() {
+        p.v[i] = p.x[i] * sign;
+    }
+    // ∇·v for the new velocities.
+    compute_density(
+        &CubicSpline,
+        &SimBox::open(),
+        &mut p,
+        &DensityConfig::for_kernel::<_, D>(&CubicSpline),
+    )
+    .unwrap();
+    forces(&mut p, &());
+    p
+}
+
+#[test]
+fn heating_is_positive_in_compression_and_zero_in_expansion() {
+    for formulation in [Formulation::Energy, Formulation::Entropy] {
+        let mut p = with_flow::<3>(-1.0);
+        p.formulation = formulation;
+        let visc =
+            Viscosity::new(Monaghan::default(), ConstantAlpha::new(1.0).unwrap(), GAMMA).unwrap();
+        let (_, dth, _) = viscous(&p, &visc);
+        assert!(
+            dth.iter().all(|&d| d >= 0.0),
+            "{formulation:?}: negative entropy production"
+        );
+        assert!(dth.iter().filter(|&&d| d > 0.0).count() > p.len() / 2);
+    }
+    // Every pair recedes: Π = 0 exactly.
+    let p = with_flow::<3>(1.0);
+    let visc =
+        Viscosity::new(Monaghan::default(), ConstantAlpha::new(1.0).unwrap(), GAMMA).unwrap();
+    let (dv, dth, _) = viscous(&p, &visc);
+    assert!(dv.iter().all(|a| a.norm() == 0.0) && dth.iter().all(|&d| d == 0.0));
+    // α = β = 0: nothing, exactly, in a converging flow.
+    let p = with_flow::<2>(-1.0);
+    let visc = Viscosity::new(
+        Monaghan::new(0.0, 0.01).unwrap(),
+        ConstantAlpha::new(0.0).unwrap(),
+        GAMMA,
+    )
+    .unwrap();
+    let (dv, dth, _) = viscous(&p, &visc);
+    assert!(dv.iter().all(|a| a.norm() == 0.0) && dth.iter().all(|&d| d == 0.0));
+    let visc = Viscosity::new(
+        SignalVelocity::new(0.0).unwrap(),
+        ConstantAlpha::new(0.0).unwrap(),
+        GAMMA,
+    )
+    .unwrap();
+    let (dv, dth, _) = viscous(&p, &visc);
+    assert!(dv.iter().all(|a| a.norm() == 0.0) && dth.iter().all(|&d| d == 0.0));
+}
+
+/// A square open lattice of side 40 on [−½, ½)² with velocity field `v(x)`;
+/// returns the Balsara factors of particles with |x| in [r_in, r_out].
+fn balsara_on_lattice(v: impl Fn(Vector2<f64>) -> Vector2<f64>, r_in: f64, r_out: f64) -> Vec<f64> {
+    let side = 40;
+    let d = 1.0 / side as f64;
+    let x: Vec<Vector2<f64>> = (0..side * side)
+        .map(|k| {
+            Vector2::new((k % side) as f64 + 0.5, (k / side) as f64 + 0.5) * d
+                - Vector2::repeat(0.5)
+        })
+        .collect();
+    let n = x.len();
+    let vel = x.iter().map(|&p| v(p)).collect();
+    let mut p = Particles::new(
+        x,
+        vel,
+        vec![d * d; n],
+        vec![1.2 * d; n],
+        vec![1.0; n],
+        Formulation::Energy,
+    )
+    .unwrap();
+    compute_density(
+        &CubicSpline,
+        &SimBox::open(),
+        &mut p,
+        &DensityConfig::for_kernel::<_, 2>(&CubicSpline),
+    )
+    .unwrap();
+    forces(&mut p, &());
+    let mut b = Balsara::new(1.0).unwrap();
+    b.update(&p);
+    (0..n)
+        .filter(|&i| {
+            let r = p.x[i].norm();
+            r >= r_in && r <= r_out
+        })
+        .map(|i| b.factors()[i])
+        .collect()
+}
+
+#[test]
+fn balsara_switch_separates_shear_from_compression() {
+    let interior = 0.5 - 3.0 * 2.0 * 1.2 / 40.0;
+    let rot = balsara_on_lattice(|x| Vector2::new(-x.y, x.x), 0.0, interior);
+    let kepler = balsara_on_lattice(
+        |x| {
+            let r = x.norm();
+            Vector2::new(-x.y, x.x) * r.powf(-1.5)
+        },
+        0.15,
+        interior,
+    );
+    let comp = balsara_on_lattice(|x| -x, 0.0, interior);
+    let max = |v: &[f64]| v.iter().copied().fold(0.0, f64::max);
+    let min = |v: &[f64]| v.iter().copied().fold(1.0, f64::min);
+    println!(
+        "Balsara: rotation max {:.2e}, Kepler max {:.2e}, compression min {:.4}",
+        max(&rot),
+        max(&kepler),
+        min(&comp)
+    );
+    assert!(!rot.is_empty() && !kepler.is_empty() && !comp.is_empty());
+    assert!(max(&rot) < 0.05, "rigid rotation: {}", max(&rot));
+    assert!(max(&kepler) < 0.05, "Keplerian shear: {}", max(&kepler));
+    assert!(min(&comp) > 0.95, "compression: {}", min(&comp));
+}
+
+#[test]
+fn morris_monaghan_alpha_rises_in_compression_and_decays_with_tau() {
+    let mut p = with_flow::<2>(-1.0);
+    let mut mm = MorrisMonaghan::new(p.len(), 0.1, 1.5, 0.1, 0.1).unwrap();
+    mm.advance(&p, 0.05);
+    assert!(
+        mm.alphas().iter().all(|&a| a > 0.1 + 1e-3),
+        "α must rise where ∇·v < 0"
+    );
+    // The advance agrees with the rate for a small step.
+    let mut probe = mm.clone();
+    let rate = probe.rate(&p);
+    let before = probe.alphas().to_vec();
+    probe.advance(&p, 1e-7);
+    for i in 0..p.len() {
+        let fd = (probe.alphas()[i] - before[i]) / 1e-7;
+        assert!(
+            (fd - rate[i]).abs() <= 1e-5 * rate[i].abs().max(1.0),
+            "{fd} vs {}",
+            rate[i]
+        );
+    }
+    // Without compression α decays to α_min; fit the decay time.
+    for v in &mut p.v {
+        *v = SVector::zeros();
+    }
+    compute_density(
+        &CubicSpline,
+        &SimBox::open(),
+        &mut p,
+        &DensityConfig::for_kernel::<_, 2>(&CubicSpline),
+    )
+    .unwrap();
+    forces(&mut p, &());
+    let mut mm = MorrisMonaghan::new(p.len(), 0.1, 1.5, 0.1, 1.0).unwrap();
+    let i = 7;
+    let tau = p.h[i] / (0.1 * p.c[i]);
+    let dt = tau / 50.0;
+    let (mut t, mut sum_t, mut sum_l, mut sum_tt, mut sum_tl, mut k) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for _ in 0..200 {
+        mm.advance(&p, dt);
+        t += dt;
+        let l = (mm.alphas()[i] - 0.1).ln();
+        sum_t += t;
+        sum_l += l;
+        sum_tt += t * t;
+        sum_tl += t * l;
+        k += 1.0;
+    }
+    let slope = (k * sum_tl - sum_t * sum_l) / (k * sum_tt - sum_t * sum_t);
+    assert!(
+        (-1.0 / slope - tau).abs() < 1e-6 * tau,
+        "fitted τ {} vs {tau}",
+        -1.0 / slope
+    );
+    // After 4τ: α − α_min = 0.9 e^(−4).
+    let expected = 0.9 * (-t / tau).exp();
+    assert!(((mm.alphas()[i] - 0.1) - expected).abs() < 1e-9 * expected);
+}
+
+#[test]
+fn fused_loop_matches_brute_force_with_viscosity() {
+    let mut p = state::<3>(250, 77, Formulation::Energy);
+    forces(&mut p, &());
+    let law = Monaghan::default();
+    let visc = Viscosity::new(law, ConstantAlpha::new(1.0).unwrap(), GAMMA).unwrap();
+    let mut q = p.clone();
+    forces(&mut q, &visc);
+    let k = CubicSpline;
+    let n = p.len();
+    for i in 0..n {
+        let mut a = SVector::<f64, 3>::zeros();
+        let mut du = 0.0;
+        let a_i = p.f[i] * p.p[i] / (p.rho[i] * p.rho[i]);
+        for j in 0..n {
+            if i == j {
+                continue;
+            }
+            let dx = p.x[i] - p.x[j];
+            let r = dx.norm();
+            let gi = k.grad_w(&dx, r, p.h[i]);
+            let gj = k.grad_w(&dx, r, p.h[j]);
+            let a_j = p.f[j] * p.p[j] / (p.rho[j] * p.rho[j]);
+            let vij = p.v[i] - p.v[j];
+            a -= (gi * a_i + gj * a_j) * p.m[j];
+            du += a_i * p.m[j] * vij.dot(&gi);
+            let vr = vij.dot(&dx);
+            if vr < 0.0 {
+                let h = 0.5 * (p.h[i] + p.h[j]);
+                let c = 0.5 * (p.c[i] + p.c[j]);
+                let rho = 0.5 * (p.rho[i] + p.rho[j]);
+                let mu = h * vr / (r * r + 0.01 * h * h);
+                let pi = (-c * mu + 2.0 * mu * mu) / rho;
+                let gbar = (gi + gj) * 0.5;
+                a -= gbar * (p.m[j] * pi);
+                du += 0.5 * p.m[j] * pi * vij.dot(&gbar);
+            }
+        }
+        let scale = a.norm().max(1e-300);
+        assert!((q.dvdt[i] - a).norm() <= 1e-12 * scale, "a[{i}]");
+        assert!(
+            (q.dthermal_dt[i] - du).abs() <= 1e-12 * du.abs().max(1e-300),
+            "du[{i}]"
+        );
+    }
+    let _ = <CubicSpline as Kernel<3>>::NAME;
+}
+
+#[test]
+fn bad_parameters_are_refused() {
+    assert!(Monaghan::new(-1.0, 0.01).is_err());
+    assert!(Monaghan::new(2.0, f64::NAN).is_err());
+    assert!(SignalVelocity::new(-3.0).is_err());
+    assert!(ConstantAlpha::new(-0.1).is_err());
+    assert!(Balsara::new(f64::INFINITY).is_err());
+    assert!(MorrisMonaghan::new(4, 1.0, 0.5, 0.1, 0.5).is_err());
+    assert!(MorrisMonaghan::new(4, 0.1, 1.5, 0.0, 0.5).is_err());
+    let e = Viscosity::new(Monaghan::default(), ConstantAlpha::new(1.0).unwrap(), 1.0).unwrap_err();
+    assert!(e.to_string().contains("gamma = 1"), "{e}");
+}
