@@ -203,3 +203,18 @@ fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
         })
         .collect()
 }
+
+/// Two extra terms in the same loop (e.g. viscosity and conductivity):
+/// rates add, signal speeds combine by the maximum.
+impl<const D: usize, A: PairTerm<D>, B: PairTerm<D>> PairTerm<D> for (A, B) {
+    #[inline(always)]
+    fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D> {
+        let a = self.0.rates(pair);
+        let b = self.1.rates(pair);
+        PairRates {
+            dvdt: a.dvdt + b.dvdt,
+            dthermal_dt: a.dthermal_dt + b.dthermal_dt,
+            signal: a.signal.max(b.signal),
+        }
+    }
+}

@@ -21,16 +21,22 @@
 //! antisymmetric: momentum is conserved, and the heating balances the work
 //! of the viscous force exactly.
 //!
-//! Not yet here: the Cullen & Dehnen (2010) switch, Price (2008)
-//! artificial conductivity, and selection by name from a scene.
+//! * [`Conductivity`]: Price's (2008) artificial conductivity; combine it
+//!   with a viscosity as the pair `(viscosity, conductivity)`.
+//!
+//! Not yet here: the Cullen & Dehnen (2010) switch (it needs the velocity
+//! gradient tensor and d(∇·v)/dt from the density pass) and selection by
+//! name from a scene.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+mod conductivity;
 mod law;
 mod switch;
 mod term;
 
+pub use conductivity::Conductivity;
 pub use law::{Law, Monaghan, PairState, SignalVelocity};
 pub use switch::{Balsara, ConstantAlpha, MorrisMonaghan, Switch};
 pub use term::Viscosity;

@@ -362,3 +362,38 @@ fn bad_parameters_are_refused() {
     let e = Viscosity::new(Monaghan::default(), ConstantAlpha::new(1.0).unwrap(), 1.0).unwrap_err();
     assert!(e.to_string().contains("gamma = 1"), "{e}");
 }
+
+#[test]
+fn conductivity_conserves_energy_and_carries_heat_downhill() {
+    // A hot and a cold half at similar density: P differs, so v_sig,u > 0.
+    let mut p = state::<2>(400, 31, Formulation::Energy);
+    for i in 0..p.len() {
+        p.v[i] = SVector::zeros();
+        p.thermal[i] = if p.x[i][0] < 0.0 { 2.0 } else { 1.0 };
+    }
+    forces(&mut p, &());
+    let cond = Conductivity::new(1.0).unwrap();
+    let (_, du, _) = viscous(&p, &cond);
+    let total: f64 = (0..p.len()).map(|i| p.m[i] * du[i]).sum();
+    let scale: f64 = (0..p.len()).map(|i| (p.m[i] * du[i]).abs()).sum();
+    assert!(scale > 0.0);
+    assert!(total.abs() <= 1e-13 * scale, "{total:e} of {scale:e}");
+    for i in 0..p.len() {
+        if p.thermal[i] > 1.5 {
+            assert!(du[i] <= 0.0, "hot particle {i} heats up");
+        } else {
+            assert!(du[i] >= 0.0, "cold particle {i} cools down");
+        }
+    }
+    // Combined with viscosity in one loop: the rates add.
+    let visc =
+        Viscosity::new(Monaghan::default(), ConstantAlpha::new(1.0).unwrap(), GAMMA).unwrap();
+    let (_, du_both, _) = viscous(&p, &(visc, cond));
+    for i in 0..p.len() {
+        assert!((du_both[i] - du[i]).abs() <= 1e-12 * du[i].abs().max(1e-300) + 1e-300);
+    }
+    // No effect in the entropy formulation.
+    p.formulation = Formulation::Entropy;
+    let (_, du, _) = viscous(&p, &cond);
+    assert!(du.iter().all(|&d| d == 0.0));
+}
