@@ -378,11 +378,11 @@ fn conductivity_conserves_energy_and_carries_heat_downhill() {
     let scale: f64 = (0..p.len()).map(|i| (p.m[i] * du[i]).abs()).sum();
     assert!(scale > 0.0);
     assert!(total.abs() <= 1e-13 * scale, "{total:e} of {scale:e}");
-    for i in 0..p.len() {
-        if p.thermal[i] > 1.5 {
-            assert!(du[i] <= 0.0, "hot particle {i} heats up");
+    for (i, (&u, &d)) in p.thermal.iter().zip(&du).enumerate() {
+        if u > 1.5 {
+            assert!(d <= 0.0, "hot particle {i} heats up");
         } else {
-            assert!(du[i] >= 0.0, "cold particle {i} cools down");
+            assert!(d >= 0.0, "cold particle {i} cools down");
         }
     }
     // Combined with viscosity in one loop: the rates add.
