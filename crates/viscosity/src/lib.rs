@@ -24,19 +24,25 @@
 //! * [`Conductivity`]: Price's (2008) artificial conductivity; combine it
 //!   with a viscosity as the pair `(viscosity, conductivity)`.
 //!
+//! * [`ViscosityConfig`]: law, switch and conductivity by name with their
+//!   parameters (serde), as a scene names them.
+//!
 //! Not yet here: the Cullen & Dehnen (2010) switch (it needs the velocity
-//! gradient tensor and d(∇·v)/dt from the density pass) and selection by
-//! name from a scene.
+//! gradient tensor and d(∇·v)/dt from the density pass).
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 mod conductivity;
+mod config;
 mod law;
 mod switch;
 mod term;
 
 pub use conductivity::Conductivity;
+pub use config::{
+    AnyLaw, AnySwitch, ConfiguredViscosity, LawConfig, SwitchConfig, ViscosityConfig,
+};
 pub use law::{Law, Monaghan, PairState, SignalVelocity};
 pub use switch::{Balsara, ConstantAlpha, MorrisMonaghan, Switch};
 pub use term::Viscosity;

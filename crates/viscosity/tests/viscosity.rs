@@ -397,3 +397,76 @@ fn conductivity_conserves_energy_and_carries_heat_downhill() {
     let (_, du, _) = viscous(&p, &cond);
     assert!(du.iter().all(|&d| d == 0.0));
 }
+
+#[test]
+fn configured_by_name_equals_the_static_types() {
+    let cfg: ViscosityConfig = toml::from_str(
+        r#"
+        law = { name = "monaghan", beta = 2.0 }
+        switch = { name = "balsara", alpha = 1.0 }
+        "#,
+    )
+    .unwrap();
+    assert_eq!(
+        cfg.law,
+        LawConfig::Monaghan {
+            beta: 2.0,
+            epsilon: 0.01
+        }
+    );
+    let p = with_flow::<2>(-1.0);
+    let mut dynamic = cfg.build(p.len(), GAMMA).unwrap();
+    dynamic.viscosity.switch.update(&p);
+    let mut bal = Balsara::new(1.0).unwrap();
+    bal.update(&p);
+    let fixed = Viscosity::new(Monaghan::default(), bal, GAMMA).unwrap();
+    let mut a = p.clone();
+    forces(&mut a, &dynamic);
+    let mut b = p.clone();
+    forces(&mut b, &fixed);
+    assert_eq!(a, b);
+    // Every name and its defaults.
+    let cfg: ViscosityConfig = toml::from_str(
+        r#"
+        law = { name = "signal-velocity" }
+        switch = { name = "morris-monaghan" }
+        conductivity = 1.0
+        "#,
+    )
+    .unwrap();
+    assert_eq!(cfg.law, LawConfig::SignalVelocity { beta: 3.0 });
+    assert_eq!(
+        cfg.switch,
+        SwitchConfig::MorrisMonaghan {
+            alpha_min: 0.1,
+            alpha_max: 1.5,
+            sigma: 0.1
+        }
+    );
+    assert!(cfg.build(10, GAMMA).unwrap().conductivity.is_some());
+    let cfg: ViscosityConfig = toml::from_str(
+        "law = { name = \"monaghan\" }\nswitch = { name = \"constant\", alpha = 0.5 }",
+    )
+    .unwrap();
+    assert_eq!(cfg.switch, SwitchConfig::Constant { alpha: 0.5 });
+    // Unknown names and fields, and bad values, are refused with their names.
+    let err = toml::from_str::<ViscosityConfig>(
+        "law = { name = \"von-neumann\" }\nswitch = { name = \"constant\" }",
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("von-neumann"), "{err}");
+    let err = toml::from_str::<ViscosityConfig>(
+        "law = { name = \"monaghan\", betta = 2.0 }\nswitch = { name = \"constant\" }",
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("betta"), "{err}");
+    let cfg: ViscosityConfig = toml::from_str(
+        "law = { name = \"monaghan\", beta = -1.0 }\nswitch = { name = \"constant\" }",
+    )
+    .unwrap();
+    assert!(cfg
+        .build(10, GAMMA)
+        .unwrap_err()
+        .to_string()
+        .contains("beta = -1"));
+}

@@ -1,0 +1,219 @@
+//! Choosing a law, a switch and conductivity by name, as a scene does.
+
+use crate::{
+    Balsara, Conductivity, ConstantAlpha, Law, Monaghan, MorrisMonaghan, PairState, SignalVelocity,
+    Switch, Viscosity, ViscosityError,
+};
+use hydrokit_sph::{Pair, PairRates, PairTerm, Particles};
+use serde::{Deserialize, Serialize};
+
+/// A law by name: `{ name = "monaghan", beta = 2.0, epsilon = 0.01 }` or
+/// `{ name = "signal-velocity", beta = 3.0 }`; omitted parameters take the
+/// defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "name", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum LawConfig {
+    /// [`Monaghan`].
+    Monaghan {
+        /// β (default 2).
+        #[serde(default = "two")]
+        beta: f64,
+        /// ε (default 0.01).
+        #[serde(default = "hundredth")]
+        epsilon: f64,
+    },
+    /// [`SignalVelocity`].
+    SignalVelocity {
+        /// β (default 3).
+        #[serde(default = "three")]
+        beta: f64,
+    },
+}
+
+/// A switch by name: `{ name = "constant", alpha = 1.0 }`,
+/// `{ name = "balsara", alpha = 1.0 }` or
+/// `{ name = "morris-monaghan", alpha_min = 0.1, alpha_max = 1.5, sigma = 0.1 }`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "name", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum SwitchConfig {
+    /// [`ConstantAlpha`].
+    Constant {
+        /// α (default 1).
+        #[serde(default = "one")]
+        alpha: f64,
+    },
+    /// [`Balsara`].
+    Balsara {
+        /// α (default 1).
+        #[serde(default = "one")]
+        alpha: f64,
+    },
+    /// [`MorrisMonaghan`]; α starts at α_max, as after a shock.
+    MorrisMonaghan {
+        /// α_min (default 0.1).
+        #[serde(default = "tenth")]
+        alpha_min: f64,
+        /// α_max (default 1.5).
+        #[serde(default = "one_and_half")]
+        alpha_max: f64,
+        /// σ in τ = h/(σc) (default 0.1).
+        #[serde(default = "tenth")]
+        sigma: f64,
+    },
+}
+
+/// The viscosity block of a scene: a law, a switch, optional conductivity α_u.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViscosityConfig {
+    /// The law.
+    pub law: LawConfig,
+    /// The switch.
+    pub switch: SwitchConfig,
+    /// Price (2008) conductivity α_u, if any.
+    #[serde(default)]
+    pub conductivity: Option<f64>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+fn two() -> f64 {
+    2.0
+}
+fn three() -> f64 {
+    3.0
+}
+fn tenth() -> f64 {
+    0.1
+}
+fn hundredth() -> f64 {
+    0.01
+}
+fn one_and_half() -> f64 {
+    1.5
+}
+
+/// A law chosen at run time (the match is on a constant per run, so it
+/// predicts perfectly; the static types avoid even that).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AnyLaw {
+    /// [`Monaghan`].
+    Monaghan(Monaghan),
+    /// [`SignalVelocity`].
+    SignalVelocity(SignalVelocity),
+}
+
+impl Law for AnyLaw {
+    #[inline(always)]
+    fn pi(&self, s: &PairState) -> (f64, f64) {
+        match self {
+            AnyLaw::Monaghan(l) => l.pi(s),
+            AnyLaw::SignalVelocity(l) => l.pi(s),
+        }
+    }
+}
+
+/// A switch chosen at run time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum AnySwitch {
+    /// [`ConstantAlpha`].
+    Constant(ConstantAlpha),
+    /// [`Balsara`].
+    Balsara(Balsara),
+    /// [`MorrisMonaghan`].
+    MorrisMonaghan(MorrisMonaghan),
+}
+
+impl AnySwitch {
+    /// Refreshes what the switch derives from the particles (the Balsara
+    /// factors); the Morris–Monaghan α is advanced with [`AnySwitch::advance`].
+    pub fn update<const D: usize>(&mut self, p: &Particles<D>) {
+        if let AnySwitch::Balsara(b) = self {
+            b.update(p);
+        }
+    }
+
+    /// Advances a time-dependent α over `dt` (no-op for the others).
+    pub fn advance<const D: usize>(&mut self, p: &Particles<D>, dt: f64) {
+        if let AnySwitch::MorrisMonaghan(m) = self {
+            m.advance(p, dt);
+        }
+    }
+}
+
+impl Switch for AnySwitch {
+    #[inline(always)]
+    fn alpha(&self, i: usize) -> f64 {
+        match self {
+            AnySwitch::Constant(s) => s.alpha(i),
+            AnySwitch::Balsara(s) => s.alpha(i),
+            AnySwitch::MorrisMonaghan(s) => s.alpha(i),
+        }
+    }
+    #[inline(always)]
+    fn limiter(&self, i: usize) -> f64 {
+        match self {
+            AnySwitch::Balsara(s) => s.limiter(i),
+            _ => 1.0,
+        }
+    }
+}
+
+/// Viscosity built from a [`ViscosityConfig`], with optional conductivity,
+/// as one pair term.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfiguredViscosity {
+    /// Law and switch.
+    pub viscosity: Viscosity<AnyLaw, AnySwitch>,
+    /// Conductivity, if configured.
+    pub conductivity: Option<Conductivity>,
+}
+
+impl ViscosityConfig {
+    /// Builds the configured term for `n` particles of a gas with index γ,
+    /// validating every parameter.
+    pub fn build(&self, n: usize, gamma: f64) -> Result<ConfiguredViscosity, ViscosityError> {
+        let law = match self.law {
+            LawConfig::Monaghan { beta, epsilon } => {
+                AnyLaw::Monaghan(Monaghan::new(beta, epsilon)?)
+            }
+            LawConfig::SignalVelocity { beta } => {
+                AnyLaw::SignalVelocity(SignalVelocity::new(beta)?)
+            }
+        };
+        let switch = match self.switch {
+            SwitchConfig::Constant { alpha } => AnySwitch::Constant(ConstantAlpha::new(alpha)?),
+            SwitchConfig::Balsara { alpha } => AnySwitch::Balsara(Balsara::new(alpha)?),
+            SwitchConfig::MorrisMonaghan {
+                alpha_min,
+                alpha_max,
+                sigma,
+            } => AnySwitch::MorrisMonaghan(MorrisMonaghan::new(
+                n, alpha_min, alpha_max, sigma, alpha_max,
+            )?),
+        };
+        Ok(ConfiguredViscosity {
+            viscosity: Viscosity::new(law, switch, gamma)?,
+            conductivity: self.conductivity.map(Conductivity::new).transpose()?,
+        })
+    }
+}
+
+impl<const D: usize> PairTerm<D> for ConfiguredViscosity {
+    #[inline(always)]
+    fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D> {
+        let v = self.viscosity.rates(pair);
+        match &self.conductivity {
+            Some(c) => {
+                let c = PairTerm::<D>::rates(c, pair);
+                PairRates {
+                    dvdt: v.dvdt,
+                    dthermal_dt: v.dthermal_dt + c.dthermal_dt,
+                    signal: v.signal,
+                }
+            }
+            None => v,
+        }
+    }
+}
