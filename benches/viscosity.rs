@@ -74,6 +74,7 @@ fn bench_viscosity(c: &mut Criterion) {
     let mut balsara = Balsara::new(1.0).expect("switch");
     balsara.update(&p);
     let mm = MorrisMonaghan::new(p.len(), 0.1, 1.5, 0.1, 0.5).expect("switch");
+    let cd = CullenDehnen::new(p.len(), 0.0, 1.0, 0.1, 0.5).expect("switch");
     let mut group = c.benchmark_group("force_loop_viscosity");
     group.sample_size(20);
     macro_rules! case {
@@ -119,6 +120,23 @@ fn bench_viscosity(c: &mut Criterion) {
         "signal-velocity-morris-monaghan",
         Viscosity::new(SignalVelocity::default(), mm.clone(), GAMMA).expect("v")
     );
+    case!(
+        "monaghan-cullen-dehnen",
+        Viscosity::new(Monaghan::default(), cd.clone(), GAMMA).expect("v")
+    );
+    case!("configured-by-name-monaghan-balsara", {
+        let cfg = ViscosityConfig {
+            law: LawConfig::Monaghan {
+                beta: 2.0,
+                epsilon: 0.01,
+            },
+            switch: SwitchConfig::Balsara { alpha: 1.0 },
+            conductivity: None,
+        };
+        let mut v = cfg.build(p.len(), GAMMA).expect("config");
+        v.viscosity.switch.update(&p);
+        v
+    });
     case!(
         "monaghan-balsara+conductivity",
         (

@@ -1,8 +1,8 @@
 //! Choosing a law, a switch and conductivity by name, as a scene does.
 
 use crate::{
-    Balsara, Conductivity, ConstantAlpha, Law, Monaghan, MorrisMonaghan, PairState, SignalVelocity,
-    Switch, Viscosity, ViscosityError,
+    Balsara, Conductivity, ConstantAlpha, CullenDehnen, Law, Monaghan, MorrisMonaghan, PairState,
+    SignalVelocity, Switch, Viscosity, ViscosityError,
 };
 use hydrokit_sph::{Pair, PairRates, PairTerm, Particles};
 use serde::{Deserialize, Serialize};
@@ -32,7 +32,8 @@ pub enum LawConfig {
 
 /// A switch by name: `{ name = "constant", alpha = 1.0 }`,
 /// `{ name = "balsara", alpha = 1.0 }` or
-/// `{ name = "morris-monaghan", alpha_min = 0.1, alpha_max = 1.5, sigma = 0.1 }`.
+/// `{ name = "morris-monaghan", alpha_min = 0.1, alpha_max = 1.5, sigma = 0.1 }` or
+/// `{ name = "cullen-dehnen", alpha_min = 0.0, alpha_max = 1.0, sigma = 0.1 }`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "name", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum SwitchConfig {
@@ -57,6 +58,18 @@ pub enum SwitchConfig {
         #[serde(default = "one_and_half")]
         alpha_max: f64,
         /// σ in τ = h/(σc) (default 0.1).
+        #[serde(default = "tenth")]
+        sigma: f64,
+    },
+    /// [`CullenDehnen`]; α starts at α_min.
+    CullenDehnen {
+        /// α_min (default 0).
+        #[serde(default)]
+        alpha_min: f64,
+        /// α_max (default 1).
+        #[serde(default = "one")]
+        alpha_max: f64,
+        /// σ in the decay time τ = h/(σc) (default 0.1).
         #[serde(default = "tenth")]
         sigma: f64,
     },
@@ -123,6 +136,8 @@ pub enum AnySwitch {
     Balsara(Balsara),
     /// [`MorrisMonaghan`].
     MorrisMonaghan(MorrisMonaghan),
+    /// [`CullenDehnen`].
+    CullenDehnen(CullenDehnen),
 }
 
 impl AnySwitch {
@@ -136,8 +151,10 @@ impl AnySwitch {
 
     /// Advances a time-dependent α over `dt` (no-op for the others).
     pub fn advance<const D: usize>(&mut self, p: &Particles<D>, dt: f64) {
-        if let AnySwitch::MorrisMonaghan(m) = self {
-            m.advance(p, dt);
+        match self {
+            AnySwitch::MorrisMonaghan(m) => m.advance(p, dt),
+            AnySwitch::CullenDehnen(c) => c.advance(p, dt),
+            _ => {}
         }
     }
 }
@@ -149,6 +166,7 @@ impl Switch for AnySwitch {
             AnySwitch::Constant(s) => s.alpha(i),
             AnySwitch::Balsara(s) => s.alpha(i),
             AnySwitch::MorrisMonaghan(s) => s.alpha(i),
+            AnySwitch::CullenDehnen(s) => s.alpha(i),
         }
     }
     #[inline(always)]
@@ -191,6 +209,13 @@ impl ViscosityConfig {
                 sigma,
             } => AnySwitch::MorrisMonaghan(MorrisMonaghan::new(
                 n, alpha_min, alpha_max, sigma, alpha_max,
+            )?),
+            SwitchConfig::CullenDehnen {
+                alpha_min,
+                alpha_max,
+                sigma,
+            } => AnySwitch::CullenDehnen(CullenDehnen::new(
+                n, alpha_min, alpha_max, sigma, alpha_min,
             )?),
         };
         Ok(ConfiguredViscosity {

@@ -10,7 +10,8 @@
 //!   v_sig = c_i + c_j − β w_ij, w_ij = v_ij·r̂_ij. Π_ij = 0 for receding pairs.
 //! * [`Switch`]: the per-particle α_i and limiter: [`ConstantAlpha`],
 //!   [`Balsara`] (the seed's "rot v" term), [`MorrisMonaghan`]
-//!   (time-dependent α).
+//!   (time-dependent α), [`CullenDehnen`] (d(∇·v)/dt shock indicator, in
+//!   Phantom's form).
 //! * [`Viscosity`]: law + switch as a `PairTerm`:
 //!   dv_i/dt = −Σ_j m_j Π_ij ∇_i W̄_ij, W̄_ij = ½[W_ij(h_i) + W_ij(h_j)];
 //!   du_i/dt = ½ Σ_j m_j Π_ij v_ij·∇_i W̄_ij (energy formulation) or
@@ -26,9 +27,6 @@
 //!
 //! * [`ViscosityConfig`]: law, switch and conductivity by name with their
 //!   parameters (serde), as a scene names them.
-//!
-//! Not yet here: the Cullen & Dehnen (2010) switch (it needs the velocity
-//! gradient tensor and d(∇·v)/dt from the density pass).
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -44,7 +42,7 @@ pub use config::{
     AnyLaw, AnySwitch, ConfiguredViscosity, LawConfig, SwitchConfig, ViscosityConfig,
 };
 pub use law::{Law, Monaghan, PairState, SignalVelocity};
-pub use switch::{Balsara, ConstantAlpha, MorrisMonaghan, Switch};
+pub use switch::{Balsara, ConstantAlpha, CullenDehnen, MorrisMonaghan, Switch};
 pub use term::Viscosity;
 
 use thiserror::Error;

@@ -172,3 +172,106 @@ impl Switch for MorrisMonaghan {
         self.alpha.get(i).copied().unwrap_or(self.alpha_max)
     }
 }
+
+/// The Cullen & Dehnen (2010) switch in the form Phantom uses (Price et al.
+/// 2018, PASA 35, e031): the shock indicator is the time derivative of
+/// ∇·v, so viscosity stays off in smooth compression and switches on ahead
+/// of a shock:
+///
+/// α_loc,i = clamp(10 h_i² ξ_i max(−d(∇·v_i)/dt, 0) / c_i², α_min, α_max),
+/// ξ_i = max(−∇·v_i, 0)² / (max(−∇·v_i, 0)² + |∇×v_i|²) (the shear limiter),
+///
+/// α_i jumps to α_loc,i when that is larger and otherwise decays towards it
+/// with τ_i = h_i/(σ c_i). d(∇·v)/dt is estimated from the ∇·v of
+/// consecutive steps, (∇·v^n − ∇·v^(n−1))/Δt; the first step has none and
+/// only decays.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CullenDehnen {
+    alpha_min: f64,
+    alpha_max: f64,
+    sigma: f64,
+    alpha: Vec<f64>,
+    previous_div: Option<Vec<f64>>,
+}
+
+impl CullenDehnen {
+    /// 0 ≤ α_min ≤ α_max, σ > 0 (Phantom: α_min = 0, α_max = 1, σ = 0.1);
+    /// every particle starts at `alpha_start`.
+    pub fn new(
+        n: usize,
+        alpha_min: f64,
+        alpha_max: f64,
+        sigma: f64,
+        alpha_start: f64,
+    ) -> Result<Self, ViscosityError> {
+        non_negative("alpha_min", alpha_min)?;
+        non_negative("alpha_max", alpha_max)?;
+        if alpha_max < alpha_min {
+            return Err(ViscosityError {
+                name: "alpha_max",
+                value: alpha_max,
+                reason: "must be >= alpha_min",
+            });
+        }
+        positive("sigma", sigma)?;
+        non_negative("alpha_start", alpha_start)?;
+        Ok(Self {
+            alpha_min,
+            alpha_max,
+            sigma,
+            alpha: vec![alpha_start; n],
+            previous_div: None,
+        })
+    }
+
+    /// The current α_i.
+    pub fn alphas(&self) -> &[f64] {
+        &self.alpha
+    }
+
+    /// α_loc,i for a given d(∇·v_i)/dt.
+    pub fn alpha_loc<const D: usize>(&self, p: &Particles<D>, i: usize, ddiv_dt: f64) -> f64 {
+        let compression = (-p.div_v[i]).max(0.0);
+        let fac = compression * compression;
+        let shear = p.curl_v[i] * p.curl_v[i];
+        let xi = if fac + shear > 0.0 {
+            fac / (fac + shear)
+        } else {
+            1.0
+        };
+        let c2 = p.c[i] * p.c[i];
+        if c2 > 0.0 {
+            (10.0 * p.h[i] * p.h[i] * xi * (-ddiv_dt).max(0.0) / c2)
+                .clamp(self.alpha_min, self.alpha_max)
+        } else {
+            self.alpha_min
+        }
+    }
+
+    /// Advances every α_i over `dt` > 0 from the ∇·v, ∇×v, c and h of the
+    /// passes just made, and remembers ∇·v for the next step.
+    pub fn advance<const D: usize>(&mut self, p: &Particles<D>, dt: f64) {
+        let n = self.alpha.len().min(p.len());
+        for i in 0..n {
+            let ddiv_dt = match &self.previous_div {
+                Some(prev) if dt > 0.0 => (p.div_v[i] - prev[i]) / dt,
+                _ => 0.0,
+            };
+            let loc = self.alpha_loc(p, i, ddiv_dt);
+            if loc > self.alpha[i] {
+                self.alpha[i] = loc;
+            } else {
+                let tau = p.h[i] / (self.sigma * p.c[i]);
+                self.alpha[i] = loc + (self.alpha[i] - loc) * (-dt / tau).exp();
+            }
+        }
+        self.previous_div = Some(p.div_v[..n].to_vec());
+    }
+}
+
+impl Switch for CullenDehnen {
+    #[inline(always)]
+    fn alpha(&self, i: usize) -> f64 {
+        self.alpha.get(i).copied().unwrap_or(self.alpha_max)
+    }
+}

@@ -470,3 +470,66 @@ fn configured_by_name_equals_the_static_types() {
         .to_string()
         .contains("beta = -1"));
 }
+
+#[test]
+fn cullen_dehnen_ignores_steady_compression_and_fires_on_steepening() {
+    let mut p = with_flow::<2>(-1.0);
+    let n = p.len();
+    let mut cd = CullenDehnen::new(n, 0.0, 1.0, 0.1, 0.5).unwrap();
+    let dt = 1e-3;
+    // Steady compression: ∇·v does not change, so α only decays (unlike
+    // Morris–Monaghan, whose source is −∇·v itself).
+    cd.advance(&p, dt);
+    cd.advance(&p, dt);
+    let i = 3;
+    let tau = p.h[i] / (0.1 * p.c[i]);
+    let expected = 0.5 * (-2.0 * dt / tau).exp();
+    assert!(
+        (cd.alphas()[i] - expected).abs() < 1e-12,
+        "{} vs {expected}",
+        cd.alphas()[i]
+    );
+    // The compression steepens: ∇·v falls by 10% over one step.
+    let before = p.div_v.clone();
+    for v in &mut p.v {
+        *v *= 1.1;
+    }
+    compute_density(
+        &CubicSpline,
+        &SimBox::open(),
+        &mut p,
+        &DensityConfig::for_kernel::<_, 2>(&CubicSpline),
+    )
+    .unwrap();
+    cd.advance(&p, dt);
+    let mut fired = 0;
+    for i in 0..n {
+        let ddiv = (p.div_v[i] - before[i]) / dt;
+        let comp = (-p.div_v[i]).max(0.0);
+        let xi = comp * comp / (comp * comp + p.curl_v[i] * p.curl_v[i]);
+        let loc =
+            (10.0 * p.h[i] * p.h[i] * xi * (-ddiv).max(0.0) / (p.c[i] * p.c[i])).clamp(0.0, 1.0);
+        if ddiv < 0.0 && loc > 0.6 {
+            assert!(
+                (cd.alphas()[i] - loc).abs() < 1e-12,
+                "particle {i}: {} vs α_loc {loc}",
+                cd.alphas()[i]
+            );
+            fired += 1;
+        }
+    }
+    assert!(fired > n / 2, "only {fired} of {n} particles switched on");
+    // Through the configuration, by name.
+    let cfg: ViscosityConfig =
+        toml::from_str("law = { name = \"monaghan\" }\nswitch = { name = \"cullen-dehnen\" }")
+            .unwrap();
+    assert_eq!(
+        cfg.switch,
+        SwitchConfig::CullenDehnen {
+            alpha_min: 0.0,
+            alpha_max: 1.0,
+            sigma: 0.1
+        }
+    );
+    assert!(CullenDehnen::new(3, 1.0, 0.5, 0.1, 0.0).is_err());
+}
