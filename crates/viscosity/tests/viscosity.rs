@@ -503,8 +503,8 @@ fn cullen_dehnen_ignores_steady_compression_and_fires_on_steepening() {
     .unwrap();
     cd.advance(&p, dt);
     let mut fired = 0;
-    for i in 0..n {
-        let ddiv = (p.div_v[i] - before[i]) / dt;
+    for (i, &div_before) in before.iter().enumerate() {
+        let ddiv = (p.div_v[i] - div_before) / dt;
         let comp = (-p.div_v[i]).max(0.0);
         let xi = comp * comp / (comp * comp + p.curl_v[i] * p.curl_v[i]);
         let loc =
