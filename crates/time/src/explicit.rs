@@ -1,0 +1,222 @@
+//! Explicit one-step methods for y' = f(t, y).
+
+use crate::{check_dt, check_finite, TimeError};
+
+/// A first-order system y' = f(t, y) on a flat state vector.
+pub trait System {
+    /// The error a rate evaluation can return.
+    type Error: std::fmt::Debug + std::fmt::Display;
+    /// Writes f(t, y) into `dydt` (same length as `y`).
+    fn rate(&mut self, t: f64, y: &[f64], dydt: &mut [f64]) -> Result<(), Self::Error>;
+}
+
+/// A one-step method. On error the state is left as it was before the step.
+pub trait Integrator {
+    /// Advances `y` from `t` to `t + dt`.
+    fn step<S: System>(
+        &mut self,
+        system: &mut S,
+        t: f64,
+        y: &mut [f64],
+        dt: f64,
+    ) -> Result<(), TimeError<S::Error>>;
+    /// The method's order of accuracy.
+    fn order(&self) -> u32;
+}
+
+/// Resizes a stage buffer; allocates only when the state size changes.
+fn fit(buf: &mut Vec<f64>, n: usize) {
+    if buf.len() != n {
+        buf.resize(n, 0.0);
+    }
+}
+
+fn rate<S: System>(s: &mut S, t: f64, y: &[f64], k: &mut [f64]) -> Result<(), TimeError<S::Error>> {
+    s.rate(t, y, k)
+        .map_err(|error| TimeError::Rate { t, error })
+}
+
+/// Forward Euler, y^(n+1) = y^n + Δt f(t^n, y^n): first order, the seed's
+/// time discretisation (and, with central differences, its unstable FTCS).
+#[derive(Debug, Clone, Default)]
+pub struct Euler {
+    y0: Vec<f64>,
+    k: Vec<f64>,
+}
+
+impl Integrator for Euler {
+    fn step<S: System>(
+        &mut self,
+        s: &mut S,
+        t: f64,
+        y: &mut [f64],
+        dt: f64,
+    ) -> Result<(), TimeError<S::Error>> {
+        check_dt(dt)?;
+        fit(&mut self.k, y.len());
+        fit(&mut self.y0, y.len());
+        rate(s, t, y, &mut self.k)?;
+        self.y0.copy_from_slice(y);
+        for (yi, ki) in y.iter_mut().zip(&self.k) {
+            *yi += dt * ki;
+        }
+        if let Err(e) = check_finite(t, y) {
+            y.copy_from_slice(&self.y0);
+            return Err(e);
+        }
+        Ok(())
+    }
+    fn order(&self) -> u32 {
+        1
+    }
+}
+
+/// SSP-RK2 (Heun): y¹ = y + Δt f(y); y^(n+1) = ½ y + ½ (y¹ + Δt f(y¹)).
+/// Second order, strong-stability preserving with coefficient 1 (Shu &
+/// Osher 1988; Gottlieb & Shu 1998).
+#[derive(Debug, Clone, Default)]
+pub struct SspRk2 {
+    y0: Vec<f64>,
+    k: Vec<f64>,
+}
+
+impl Integrator for SspRk2 {
+    fn step<S: System>(
+        &mut self,
+        s: &mut S,
+        t: f64,
+        y: &mut [f64],
+        dt: f64,
+    ) -> Result<(), TimeError<S::Error>> {
+        check_dt(dt)?;
+        let n = y.len();
+        fit(&mut self.y0, n);
+        fit(&mut self.k, n);
+        self.y0.copy_from_slice(y);
+        let result = (|| {
+            rate(s, t, y, &mut self.k)?;
+            for (yi, ki) in y.iter_mut().zip(&self.k) {
+                *yi += dt * ki;
+            }
+            rate(s, t + dt, y, &mut self.k)?;
+            for ((yi, ki), y0) in y.iter_mut().zip(&self.k).zip(&self.y0) {
+                *yi = 0.5 * y0 + 0.5 * (*yi + dt * ki);
+            }
+            check_finite(t, y)
+        })();
+        if result.is_err() {
+            y.copy_from_slice(&self.y0);
+        }
+        result
+    }
+    fn order(&self) -> u32 {
+        2
+    }
+}
+
+/// SSP-RK3 (Shu & Osher 1988):
+/// y¹ = y + Δt f(y); y² = ¾ y + ¼ (y¹ + Δt f(y¹));
+/// y^(n+1) = ⅓ y + ⅔ (y² + Δt f(y²)). Third order, SSP coefficient 1.
+#[derive(Debug, Clone, Default)]
+pub struct SspRk3 {
+    y0: Vec<f64>,
+    k: Vec<f64>,
+}
+
+impl Integrator for SspRk3 {
+    fn step<S: System>(
+        &mut self,
+        s: &mut S,
+        t: f64,
+        y: &mut [f64],
+        dt: f64,
+    ) -> Result<(), TimeError<S::Error>> {
+        check_dt(dt)?;
+        let n = y.len();
+        fit(&mut self.y0, n);
+        fit(&mut self.k, n);
+        self.y0.copy_from_slice(y);
+        let result = (|| {
+            rate(s, t, y, &mut self.k)?;
+            for (yi, ki) in y.iter_mut().zip(&self.k) {
+                *yi += dt * ki;
+            }
+            rate(s, t + dt, y, &mut self.k)?;
+            for ((yi, ki), y0) in y.iter_mut().zip(&self.k).zip(&self.y0) {
+                *yi = 0.75 * y0 + 0.25 * (*yi + dt * ki);
+            }
+            rate(s, t + 0.5 * dt, y, &mut self.k)?;
+            for ((yi, ki), y0) in y.iter_mut().zip(&self.k).zip(&self.y0) {
+                *yi = y0 / 3.0 + 2.0 / 3.0 * (*yi + dt * ki);
+            }
+            check_finite(t, y)
+        })();
+        if result.is_err() {
+            y.copy_from_slice(&self.y0);
+        }
+        result
+    }
+    fn order(&self) -> u32 {
+        3
+    }
+}
+
+/// The classical fourth-order Runge–Kutta method.
+#[derive(Debug, Clone, Default)]
+pub struct Rk4 {
+    y0: Vec<f64>,
+    k: Vec<f64>,
+    acc: Vec<f64>,
+}
+
+impl Integrator for Rk4 {
+    // Four arrays advance together; indices read clearer than zips here.
+    #[allow(clippy::needless_range_loop)]
+    fn step<S: System>(
+        &mut self,
+        s: &mut S,
+        t: f64,
+        y: &mut [f64],
+        dt: f64,
+    ) -> Result<(), TimeError<S::Error>> {
+        check_dt(dt)?;
+        let n = y.len();
+        fit(&mut self.y0, n);
+        fit(&mut self.k, n);
+        fit(&mut self.acc, n);
+        self.y0.copy_from_slice(y);
+        let result = (|| {
+            // k1 at (t, y0)
+            rate(s, t, y, &mut self.k)?;
+            for i in 0..n {
+                self.acc[i] = self.k[i];
+                y[i] = self.y0[i] + 0.5 * dt * self.k[i];
+            }
+            // k2 at (t + dt/2, y0 + dt/2 k1)
+            rate(s, t + 0.5 * dt, y, &mut self.k)?;
+            for i in 0..n {
+                self.acc[i] += 2.0 * self.k[i];
+                y[i] = self.y0[i] + 0.5 * dt * self.k[i];
+            }
+            // k3 at (t + dt/2, y0 + dt/2 k2)
+            rate(s, t + 0.5 * dt, y, &mut self.k)?;
+            for i in 0..n {
+                self.acc[i] += 2.0 * self.k[i];
+                y[i] = self.y0[i] + dt * self.k[i];
+            }
+            // k4 at (t + dt, y0 + dt k3)
+            rate(s, t + dt, y, &mut self.k)?;
+            for i in 0..n {
+                y[i] = self.y0[i] + dt / 6.0 * (self.acc[i] + self.k[i]);
+            }
+            check_finite(t, y)
+        })();
+        if result.is_err() {
+            y.copy_from_slice(&self.y0);
+        }
+        result
+    }
+    fn order(&self) -> u32 {
+        4
+    }
+}
