@@ -7,8 +7,7 @@
 //! * [`Separable`]: q' = v, v' = a(t, q, v), stepped by the symplectic
 //!   kick-drift-kick [`Leapfrog`] (the default for SPH);
 //! * [`criteria`]: timestep limits (SPH Courant, Monaghan's viscous form,
-//!   acceleration, mesh CFL, explicit diffusion) with validated inputs.
-//!
+//!   acceleration, mesh CFL, explicit diffusion) with validated inputs;
 //! Integrators keep their stage buffers and reuse them: after the first
 //! step of a given size no step allocates.
 //!
@@ -31,17 +30,21 @@
 //! assert!((y[0] - (-1.0f64).exp()).abs() < 1e-6);
 //! ```
 //!
-//! Not yet here: the implicit backward Euler and Crank–Nicolson steps and
-//! hierarchical block timesteps.
+//! * [`ThetaMethod`]: backward Euler and Crank–Nicolson for linear stiff
+//!   systems y' = A y + b (heat diffusion), with faer's sparse LU.
+//!
+//! Not yet here: hierarchical block timesteps.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod criteria;
 mod explicit;
+mod implicit;
 mod leapfrog;
 
 pub use explicit::{Euler, Integrator, Rk4, SspRk2, SspRk3, System};
+pub use implicit::{ImplicitError, ThetaMethod};
 pub use leapfrog::{Leapfrog, Separable};
 
 use thiserror::Error;
