@@ -8,6 +8,9 @@
 //!   kick-drift-kick [`Leapfrog`] (the default for SPH);
 //! * [`criteria`]: timestep limits (SPH Courant, Monaghan's viscous form,
 //!   acceleration, mesh CFL, explicit diffusion) with validated inputs;
+//! * [`ThetaMethod`]: backward Euler and Crank–Nicolson for linear stiff
+//!   systems y' = A y + b (heat diffusion), with faer's sparse LU.
+//!
 //! Integrators keep their stage buffers and reuse them: after the first
 //! step of a given size no step allocates.
 //!
@@ -29,9 +32,6 @@
 //! }
 //! assert!((y[0] - (-1.0f64).exp()).abs() < 1e-6);
 //! ```
-//!
-//! * [`ThetaMethod`]: backward Euler and Crank–Nicolson for linear stiff
-//!   systems y' = A y + b (heat diffusion), with faer's sparse LU.
 //!
 //! Not yet here: hierarchical block timesteps.
 
