@@ -9,7 +9,9 @@
 //! * [`criteria`]: timestep limits (SPH Courant, Monaghan's viscous form,
 //!   acceleration, mesh CFL, explicit diffusion) with validated inputs;
 //! * [`ThetaMethod`]: backward Euler and Crank–Nicolson for linear stiff
-//!   systems y' = A y + b (heat diffusion), with faer's sparse LU.
+//!   systems y' = A y + b (heat diffusion), with faer's sparse LU;
+//! * [`BlockSteps`]: hierarchical block timesteps (power-of-two bins, the
+//!   4x neighbour limiter with wake-up).
 //!
 //! Integrators keep their stage buffers and reuse them: after the first
 //! step of a given size no step allocates.
@@ -32,17 +34,17 @@
 //! }
 //! assert!((y[0] - (-1.0f64).exp()).abs() < 1e-6);
 //! ```
-//!
-//! Not yet here: hierarchical block timesteps.
 
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+mod block;
 pub mod criteria;
 mod explicit;
 mod implicit;
 mod leapfrog;
 
+pub use block::{BlockError, BlockSteps, WokenUp};
 pub use explicit::{Euler, Integrator, Rk4, SspRk2, SspRk3, System};
 pub use implicit::{ImplicitError, ThetaMethod};
 pub use leapfrog::{Leapfrog, Separable};
