@@ -195,7 +195,7 @@ impl BlockSteps {
             return Ok(0.0);
         }
         let mut b = self.bin_for(i, dt)?;
-        while self.now % self.ticks(b) != 0 {
+        while !self.now.is_multiple_of(self.ticks(b)) {
             b += 1;
         }
         self.bin[i] = b;
