@@ -44,7 +44,7 @@ mod explicit;
 mod implicit;
 mod leapfrog;
 
-pub use block::{BlockError, BlockSteps, WokenUp};
+pub use block::{block_leapfrog, ActiveSeparable, BlockError, BlockSteps, WokenUp};
 pub use explicit::{Euler, Integrator, Rk4, SspRk2, SspRk3, System};
 pub use implicit::{ImplicitError, ThetaMethod};
 pub use leapfrog::{Leapfrog, Separable};

@@ -20,35 +20,45 @@ fn criterion(omega: f64) -> f64 {
     0.02 / omega
 }
 
-/// KDK block stepping of q'' = −ω² q over `big_steps` steps of `dt_max`;
-/// returns (q, v, acceleration evaluations).
+/// Independent oscillators q'' = −ω² q as an [`ActiveSeparable`] system.
+pub struct Oscillators(pub Vec<f64>);
+
+impl ActiveSeparable for Oscillators {
+    type Error = std::convert::Infallible;
+    fn components(&self) -> usize {
+        1
+    }
+    fn accelerations(
+        &mut self,
+        active: &[usize],
+        q: &[f64],
+        _v: &[f64],
+        a: &mut [f64],
+    ) -> Result<(), Self::Error> {
+        for &i in active {
+            a[i] = -self.0[i] * self.0[i] * q[i];
+        }
+        Ok(())
+    }
+    fn criteria(&self, _q: &[f64], _v: &[f64], _a: &[f64], dt: &mut [f64]) {
+        for (d, &w) in dt.iter_mut().zip(&self.0) {
+            *d = criterion(w);
+        }
+    }
+}
+
+/// Block stepping over `big_steps` steps of `dt_max`; (q, v, force evaluations).
 fn block_run(omega: &[f64], dt_max: f64, big_steps: usize) -> (Vec<f64>, Vec<f64>, u64) {
     let n = omega.len();
+    let mut sys = Oscillators(omega.to_vec());
     let (mut q, mut v) = (vec![1.0; n], vec![0.0; n]);
-    let mut a: Vec<f64> = (0..n).map(|i| -omega[i] * omega[i] * q[i]).collect();
+    let mut a = vec![0.0; n];
+    let all: Vec<usize> = (0..n).collect();
+    sys.accelerations(&all, &q, &v, &mut a).unwrap();
     let mut evals = n as u64;
     let mut sched = BlockSteps::new(n, dt_max, 20).unwrap();
-    let mut active = Vec::new();
     for _ in 0..big_steps {
-        let dts: Vec<f64> = omega.iter().map(|&w| criterion(w)).collect();
-        sched.start(&dts).unwrap();
-        for i in 0..n {
-            v[i] += 0.5 * sched.step_dt(i) * a[i]; // opening kicks
-        }
-        while let Some(dt) = sched.advance() {
-            for i in 0..n {
-                q[i] += dt * v[i]; // drift everyone
-            }
-            sched.active_into(&mut active);
-            for &i in &active {
-                let closing = sched.step_dt(i);
-                a[i] = -omega[i] * omega[i] * q[i]; // forces only for the active
-                evals += 1;
-                v[i] += 0.5 * closing * a[i];
-                let next = sched.restart(i, criterion(omega[i])).unwrap();
-                v[i] += 0.5 * next * a[i];
-            }
-        }
+        evals += block_leapfrog(&mut sys, &mut sched, &mut q, &mut v, &mut a).unwrap();
     }
     (q, v, evals)
 }
