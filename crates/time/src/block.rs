@@ -246,6 +246,81 @@ impl BlockSteps {
     }
 }
 
+/// A separable system whose accelerations can be evaluated for a subset
+/// of its elements (element i owns components `k*i..k*i+k` of q, v, a).
+pub trait ActiveSeparable {
+    /// The error an evaluation can return.
+    type Error: std::fmt::Debug + std::fmt::Display;
+    /// Components per element (k).
+    fn components(&self) -> usize;
+    /// Writes the accelerations of the `active` elements into `a` (other
+    /// entries are left alone), from the current q and v.
+    fn accelerations(
+        &mut self,
+        active: &[usize],
+        q: &[f64],
+        v: &[f64],
+        a: &mut [f64],
+    ) -> Result<(), Self::Error>;
+    /// Each element's timestep criterion from the current state.
+    fn criteria(&self, q: &[f64], v: &[f64], a: &[f64], dt: &mut [f64]);
+}
+
+/// Kick-drift-kick leapfrog on block timesteps: every sub-step drifts all
+/// elements, but forces, kicks and new bins are computed only for the
+/// active ones. Returns the number of element force evaluations.
+pub fn block_leapfrog<S: ActiveSeparable>(
+    system: &mut S,
+    sched: &mut BlockSteps,
+    q: &mut [f64],
+    v: &mut [f64],
+    a: &mut [f64],
+) -> Result<u64, crate::TimeError<S::Error>> {
+    let k = system.components();
+    let n = sched.bin.len();
+    let mut dt = vec![0.0; n];
+    system.criteria(q, v, a, &mut dt);
+    let bad = |e: BlockError| crate::TimeError::InvalidParameter {
+        name: "timestep",
+        value: match e {
+            BlockError::TimestepCollapse { dt, .. } => dt,
+            BlockError::InvalidParameter { value, .. } => value,
+        },
+        reason: "outside the block-step range",
+    };
+    sched.start(&dt).map_err(bad)?;
+    for i in 0..n {
+        let h = 0.5 * sched.step_dt(i);
+        for c in k * i..k * i + k {
+            v[c] += h * a[c];
+        }
+    }
+    let mut active = Vec::new();
+    let mut evals = 0u64;
+    let mut t = 0.0;
+    while let Some(dt_sub) = sched.advance() {
+        for (qc, vc) in q.iter_mut().zip(v.iter()) {
+            *qc += dt_sub * vc;
+        }
+        t += dt_sub;
+        sched.active_into(&mut active);
+        system
+            .accelerations(&active, q, v, a)
+            .map_err(|error| crate::TimeError::Rate { t, error })?;
+        evals += active.len() as u64;
+        system.criteria(q, v, a, &mut dt);
+        for &i in &active {
+            // Closing half-kick of the step that ends, opening one of the next.
+            let h = 0.5 * sched.step_dt(i);
+            let next = 0.5 * sched.restart(i, dt[i]).map_err(bad)?;
+            for c in k * i..k * i + k {
+                v[c] += (h + next) * a[c];
+            }
+        }
+    }
+    Ok(evals)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -327,79 +402,4 @@ mod tests {
             assert!(b + 2 >= 8 || w.element == 0);
         }
     }
-}
-
-/// A separable system whose accelerations can be evaluated for a subset
-/// of its elements (element i owns components `k*i..k*i+k` of q, v, a).
-pub trait ActiveSeparable {
-    /// The error an evaluation can return.
-    type Error: std::fmt::Debug + std::fmt::Display;
-    /// Components per element (k).
-    fn components(&self) -> usize;
-    /// Writes the accelerations of the `active` elements into `a` (other
-    /// entries are left alone), from the current q and v.
-    fn accelerations(
-        &mut self,
-        active: &[usize],
-        q: &[f64],
-        v: &[f64],
-        a: &mut [f64],
-    ) -> Result<(), Self::Error>;
-    /// Each element's timestep criterion from the current state.
-    fn criteria(&self, q: &[f64], v: &[f64], a: &[f64], dt: &mut [f64]);
-}
-
-/// Kick-drift-kick leapfrog on block timesteps: every sub-step drifts all
-/// elements, but forces, kicks and new bins are computed only for the
-/// active ones. Returns the number of element force evaluations.
-pub fn block_leapfrog<S: ActiveSeparable>(
-    system: &mut S,
-    sched: &mut BlockSteps,
-    q: &mut [f64],
-    v: &mut [f64],
-    a: &mut [f64],
-) -> Result<u64, crate::TimeError<S::Error>> {
-    let k = system.components();
-    let n = sched.bin.len();
-    let mut dt = vec![0.0; n];
-    system.criteria(q, v, a, &mut dt);
-    let bad = |e: BlockError| crate::TimeError::InvalidParameter {
-        name: "timestep",
-        value: match e {
-            BlockError::TimestepCollapse { dt, .. } => dt,
-            BlockError::InvalidParameter { value, .. } => value,
-        },
-        reason: "outside the block-step range",
-    };
-    sched.start(&dt).map_err(bad)?;
-    for i in 0..n {
-        let h = 0.5 * sched.step_dt(i);
-        for c in k * i..k * i + k {
-            v[c] += h * a[c];
-        }
-    }
-    let mut active = Vec::new();
-    let mut evals = 0u64;
-    let mut t = 0.0;
-    while let Some(dt_sub) = sched.advance() {
-        for (qc, vc) in q.iter_mut().zip(v.iter()) {
-            *qc += dt_sub * vc;
-        }
-        t += dt_sub;
-        sched.active_into(&mut active);
-        system
-            .accelerations(&active, q, v, a)
-            .map_err(|error| crate::TimeError::Rate { t, error })?;
-        evals += active.len() as u64;
-        system.criteria(q, v, a, &mut dt);
-        for &i in &active {
-            // Closing half-kick of the step that ends, opening one of the next.
-            let h = 0.5 * sched.step_dt(i);
-            let next = 0.5 * sched.restart(i, dt[i]).map_err(bad)?;
-            for c in k * i..k * i + k {
-                v[c] += (h + next) * a[c];
-            }
-        }
-    }
-    Ok(evals)
 }
