@@ -212,6 +212,10 @@ impl BlockSteps {
     /// the returned list tells the driver to correct their opening kick.
     pub fn limit(&mut self, neighbours: impl Fn(usize, &mut dyn FnMut(usize))) -> Vec<WokenUp> {
         let mut woken = Vec::new();
+        if self.now >= self.total() {
+            // The big step is over: no step starts or runs.
+            return woken;
+        }
         let mut changed = true;
         while changed {
             changed = false;
@@ -264,11 +268,17 @@ pub trait ActiveSeparable {
     ) -> Result<(), Self::Error>;
     /// Each element's timestep criterion from the current state.
     fn criteria(&self, q: &[f64], v: &[f64], a: &[f64], dt: &mut [f64]);
+    /// Calls `f(j)` for each neighbour j of element i, for the 4x neighbour
+    /// limiter; the default (no neighbours) switches the limiter off.
+    fn neighbours(&self, _i: usize, _f: &mut dyn FnMut(usize)) {}
 }
 
 /// Kick-drift-kick leapfrog on block timesteps: every sub-step drifts all
 /// elements, but forces, kicks and new bins are computed only for the
-/// active ones. Returns the number of element force evaluations.
+/// active ones. After the new bins the neighbour limiter runs, and a woken
+/// element's opening kick is corrected to its shortened step
+/// (v −= a (Δt_old − Δt_new)/2). Returns the number of element force
+/// evaluations.
 pub fn block_leapfrog<S: ActiveSeparable>(
     system: &mut S,
     sched: &mut BlockSteps,
@@ -289,6 +299,7 @@ pub fn block_leapfrog<S: ActiveSeparable>(
         reason: "outside the block-step range",
     };
     sched.start(&dt).map_err(bad)?;
+    sched.limit(|i, f| system.neighbours(i, f));
     for i in 0..n {
         let h = 0.5 * sched.step_dt(i);
         for c in k * i..k * i + k {
@@ -309,12 +320,27 @@ pub fn block_leapfrog<S: ActiveSeparable>(
             .map_err(|error| crate::TimeError::Rate { t, error })?;
         evals += active.len() as u64;
         system.criteria(q, v, a, &mut dt);
+        // Closing half-kicks of the steps that end, then the new bins.
         for &i in &active {
-            // Closing half-kick of the step that ends, opening one of the next.
             let h = 0.5 * sched.step_dt(i);
-            let next = 0.5 * sched.restart(i, dt[i]).map_err(bad)?;
             for c in k * i..k * i + k {
-                v[c] += (h + next) * a[c];
+                v[c] += h * a[c];
+            }
+            sched.restart(i, dt[i]).map_err(bad)?;
+        }
+        // The limiter may shorten the new steps (before their opening kicks)
+        // and running ones (whose opening kicks are corrected).
+        let woken = sched.limit(|i, f| system.neighbours(i, f));
+        for &i in &active {
+            let h = 0.5 * sched.step_dt(i);
+            for c in k * i..k * i + k {
+                v[c] += h * a[c];
+            }
+        }
+        for w in woken {
+            let i = w.element;
+            for c in k * i..k * i + k {
+                v[c] -= 0.5 * (w.old_dt - w.new_dt) * a[c];
             }
         }
     }

@@ -129,3 +129,71 @@ fn block_steps_match_each_elements_own_leapfrog_and_do_less_work() {
     println!("block timesteps: {evals} force evaluations against {global_evals} global ({ratio:.1}x fewer)");
     assert!(ratio > 5.0, "only {ratio:.2}x fewer evaluations");
 }
+
+/// A chain of identical slow oscillators, one of which is fast: with the
+/// limiter its neighbours step within 4x of it, and the run still matches
+/// the exact solution to the integrator's error.
+struct Chain {
+    omega: Vec<f64>,
+}
+
+impl ActiveSeparable for Chain {
+    type Error = std::convert::Infallible;
+    fn components(&self) -> usize {
+        1
+    }
+    fn accelerations(
+        &mut self,
+        active: &[usize],
+        q: &[f64],
+        _v: &[f64],
+        a: &mut [f64],
+    ) -> Result<(), Self::Error> {
+        for &i in active {
+            a[i] = -self.omega[i] * self.omega[i] * q[i];
+        }
+        Ok(())
+    }
+    fn criteria(&self, _q: &[f64], _v: &[f64], _a: &[f64], dt: &mut [f64]) {
+        for (d, &w) in dt.iter_mut().zip(&self.omega) {
+            *d = criterion(w);
+        }
+    }
+    fn neighbours(&self, i: usize, f: &mut dyn FnMut(usize)) {
+        if i > 0 {
+            f(i - 1);
+        }
+        if i + 1 < self.omega.len() {
+            f(i + 1);
+        }
+    }
+}
+
+#[test]
+fn neighbour_limiter_keeps_steps_within_4x_along_a_chain() {
+    let n = 12;
+    let mut omega = vec![1.0; n];
+    omega[5] = 1000.0;
+    let mut sys = Chain {
+        omega: omega.clone(),
+    };
+    let (mut q, mut v) = (vec![1.0; n], vec![0.0; n]);
+    let mut a: Vec<f64> = omega.iter().zip(&q).map(|(w, x)| -w * w * x).collect();
+    let mut sched = BlockSteps::new(n, 0.02, 20).unwrap();
+    let big = 20;
+    for _ in 0..big {
+        block_leapfrog(&mut sys, &mut sched, &mut q, &mut v, &mut a).unwrap();
+        for i in 0..n - 1 {
+            let (b0, b1) = (sched.bin(i) as i64, sched.bin(i + 1) as i64);
+            assert!((b0 - b1).abs() <= 2, "bins {b0} and {b1} at {i}");
+        }
+    }
+    let t = 0.02 * big as f64;
+    for i in 0..n {
+        let (qe, ve) = ((omega[i] * t).cos(), -omega[i] * (omega[i] * t).sin());
+        let err = (q[i] - qe).abs() + (v[i] - ve).abs() / omega[i];
+        // Leapfrog's phase error at the element's own or a shorter step.
+        let bound = 0.02f64.powi(2) * omega[i] * t / 24.0 * 4.0 + 1e-12;
+        assert!(err < bound, "element {i}: {err:e} vs {bound:e}");
+    }
+}
