@@ -31,6 +31,23 @@ fn fit(buf: &mut Vec<f64>, n: usize) {
     }
 }
 
+/// Runs a multi-stage step on `y` with `y0` holding the start state: on a
+/// failed stage or a non-finite result the start state is restored.
+fn guarded<E>(
+    t: f64,
+    y: &mut [f64],
+    y0: &mut Vec<f64>,
+    body: impl FnOnce(&mut [f64], &[f64]) -> Result<(), TimeError<E>>,
+) -> Result<(), TimeError<E>> {
+    fit(y0, y.len());
+    y0.copy_from_slice(y);
+    let result = body(y, y0).and_then(|()| check_finite(t, y));
+    if result.is_err() {
+        y.copy_from_slice(y0);
+    }
+    result
+}
+
 fn rate<S: System>(s: &mut S, t: f64, y: &[f64], k: &mut [f64]) -> Result<(), TimeError<S::Error>> {
     s.rate(t, y, k)
         .map_err(|error| TimeError::Rate { t, error })
@@ -89,25 +106,19 @@ impl Integrator for SspRk2 {
         dt: f64,
     ) -> Result<(), TimeError<S::Error>> {
         check_dt(dt)?;
-        let n = y.len();
-        fit(&mut self.y0, n);
-        fit(&mut self.k, n);
-        self.y0.copy_from_slice(y);
-        let result = (|| {
-            rate(s, t, y, &mut self.k)?;
-            for (yi, ki) in y.iter_mut().zip(&self.k) {
+        fit(&mut self.k, y.len());
+        let k = &mut self.k;
+        guarded(t, y, &mut self.y0, |y, y0| {
+            rate(s, t, y, k)?;
+            for (yi, ki) in y.iter_mut().zip(k.iter()) {
                 *yi += dt * ki;
             }
-            rate(s, t + dt, y, &mut self.k)?;
-            for ((yi, ki), y0) in y.iter_mut().zip(&self.k).zip(&self.y0) {
+            rate(s, t + dt, y, k)?;
+            for ((yi, ki), y0) in y.iter_mut().zip(k.iter()).zip(y0) {
                 *yi = 0.5 * y0 + 0.5 * (*yi + dt * ki);
             }
-            check_finite(t, y)
-        })();
-        if result.is_err() {
-            y.copy_from_slice(&self.y0);
-        }
-        result
+            Ok(())
+        })
     }
     fn order(&self) -> u32 {
         2
@@ -132,29 +143,23 @@ impl Integrator for SspRk3 {
         dt: f64,
     ) -> Result<(), TimeError<S::Error>> {
         check_dt(dt)?;
-        let n = y.len();
-        fit(&mut self.y0, n);
-        fit(&mut self.k, n);
-        self.y0.copy_from_slice(y);
-        let result = (|| {
-            rate(s, t, y, &mut self.k)?;
-            for (yi, ki) in y.iter_mut().zip(&self.k) {
+        fit(&mut self.k, y.len());
+        let k = &mut self.k;
+        guarded(t, y, &mut self.y0, |y, y0| {
+            rate(s, t, y, k)?;
+            for (yi, ki) in y.iter_mut().zip(k.iter()) {
                 *yi += dt * ki;
             }
-            rate(s, t + dt, y, &mut self.k)?;
-            for ((yi, ki), y0) in y.iter_mut().zip(&self.k).zip(&self.y0) {
+            rate(s, t + dt, y, k)?;
+            for ((yi, ki), y0) in y.iter_mut().zip(k.iter()).zip(y0) {
                 *yi = 0.75 * y0 + 0.25 * (*yi + dt * ki);
             }
-            rate(s, t + 0.5 * dt, y, &mut self.k)?;
-            for ((yi, ki), y0) in y.iter_mut().zip(&self.k).zip(&self.y0) {
+            rate(s, t + 0.5 * dt, y, k)?;
+            for ((yi, ki), y0) in y.iter_mut().zip(k.iter()).zip(y0) {
                 *yi = y0 / 3.0 + 2.0 / 3.0 * (*yi + dt * ki);
             }
-            check_finite(t, y)
-        })();
-        if result.is_err() {
-            y.copy_from_slice(&self.y0);
-        }
-        result
+            Ok(())
+        })
     }
     fn order(&self) -> u32 {
         3
@@ -181,40 +186,35 @@ impl Integrator for Rk4 {
     ) -> Result<(), TimeError<S::Error>> {
         check_dt(dt)?;
         let n = y.len();
-        fit(&mut self.y0, n);
         fit(&mut self.k, n);
         fit(&mut self.acc, n);
-        self.y0.copy_from_slice(y);
-        let result = (|| {
+        let (k, acc) = (&mut self.k, &mut self.acc);
+        guarded(t, y, &mut self.y0, |y, y0| {
             // k1 at (t, y0)
-            rate(s, t, y, &mut self.k)?;
+            rate(s, t, y, k)?;
             for i in 0..n {
-                self.acc[i] = self.k[i];
-                y[i] = self.y0[i] + 0.5 * dt * self.k[i];
+                acc[i] = k[i];
+                y[i] = y0[i] + 0.5 * dt * k[i];
             }
             // k2 at (t + dt/2, y0 + dt/2 k1)
-            rate(s, t + 0.5 * dt, y, &mut self.k)?;
+            rate(s, t + 0.5 * dt, y, k)?;
             for i in 0..n {
-                self.acc[i] += 2.0 * self.k[i];
-                y[i] = self.y0[i] + 0.5 * dt * self.k[i];
+                acc[i] += 2.0 * k[i];
+                y[i] = y0[i] + 0.5 * dt * k[i];
             }
             // k3 at (t + dt/2, y0 + dt/2 k2)
-            rate(s, t + 0.5 * dt, y, &mut self.k)?;
+            rate(s, t + 0.5 * dt, y, k)?;
             for i in 0..n {
-                self.acc[i] += 2.0 * self.k[i];
-                y[i] = self.y0[i] + dt * self.k[i];
+                acc[i] += 2.0 * k[i];
+                y[i] = y0[i] + dt * k[i];
             }
             // k4 at (t + dt, y0 + dt k3)
-            rate(s, t + dt, y, &mut self.k)?;
+            rate(s, t + dt, y, k)?;
             for i in 0..n {
-                y[i] = self.y0[i] + dt / 6.0 * (self.acc[i] + self.k[i]);
+                y[i] = y0[i] + dt / 6.0 * (acc[i] + k[i]);
             }
-            check_finite(t, y)
-        })();
-        if result.is_err() {
-            y.copy_from_slice(&self.y0);
-        }
-        result
+            Ok(())
+        })
     }
     fn order(&self) -> u32 {
         4

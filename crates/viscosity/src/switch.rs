@@ -89,6 +89,27 @@ impl Switch for Balsara {
     }
 }
 
+/// The parameters shared by the time-dependent switches.
+fn check_alpha_range(
+    alpha_min: f64,
+    alpha_max: f64,
+    sigma: f64,
+    alpha_start: f64,
+) -> Result<(), ViscosityError> {
+    non_negative("alpha_min", alpha_min)?;
+    non_negative("alpha_max", alpha_max)?;
+    if alpha_max < alpha_min {
+        return Err(ViscosityError {
+            name: "alpha_max",
+            value: alpha_max,
+            reason: "must be >= alpha_min",
+        });
+    }
+    positive("sigma", sigma)?;
+    non_negative("alpha_start", alpha_start)?;
+    Ok(())
+}
+
 /// Morris & Monaghan (1997) time-dependent α_i:
 /// dα_i/dt = max(−∇·v_i, 0)(α_max − α_i) − (α_i − α_min)/τ_i,
 /// τ_i = h_i/(σ c_i), so α rises in converging flow and decays to α_min
@@ -112,17 +133,7 @@ impl MorrisMonaghan {
         sigma: f64,
         alpha_start: f64,
     ) -> Result<Self, ViscosityError> {
-        non_negative("alpha_min", alpha_min)?;
-        non_negative("alpha_max", alpha_max)?;
-        if alpha_max < alpha_min {
-            return Err(ViscosityError {
-                name: "alpha_max",
-                value: alpha_max,
-                reason: "must be >= alpha_min",
-            });
-        }
-        positive("sigma", sigma)?;
-        non_negative("alpha_start", alpha_start)?;
+        check_alpha_range(alpha_min, alpha_max, sigma, alpha_start)?;
         Ok(Self {
             alpha_min,
             alpha_max,
@@ -204,17 +215,7 @@ impl CullenDehnen {
         sigma: f64,
         alpha_start: f64,
     ) -> Result<Self, ViscosityError> {
-        non_negative("alpha_min", alpha_min)?;
-        non_negative("alpha_max", alpha_max)?;
-        if alpha_max < alpha_min {
-            return Err(ViscosityError {
-                name: "alpha_max",
-                value: alpha_max,
-                reason: "must be >= alpha_min",
-            });
-        }
-        positive("sigma", sigma)?;
-        non_negative("alpha_start", alpha_start)?;
+        check_alpha_range(alpha_min, alpha_max, sigma, alpha_start)?;
         Ok(Self {
             alpha_min,
             alpha_max,
