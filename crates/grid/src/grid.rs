@@ -766,7 +766,7 @@ impl<const D: usize> NeighbourGrid<D> {
         positions: &[SVector<f64, D>],
         point: &SVector<f64, D>,
         radius: f64,
-        mut f: F,
+        f: F,
     ) -> Result<usize, GridError>
     where
         F: FnMut(usize, &SVector<f64, D>, f64),
@@ -802,15 +802,7 @@ impl<const D: usize> NeighbourGrid<D> {
                 });
             }
         }
-        let reach = radius + self.skin;
-        let r2 = radius * radius;
-        let (st, probe) = self.stencil(point, reach, self.level_for(reach));
-        let mut evaluated = 0;
-        self.for_each_cell(&probe, reach, &st, |loc, _| {
-            let mut visit = |j: usize, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
-            evaluated += self.scan(&probe, loc, st.level, positions, |_| r2, &mut visit);
-        });
-        Ok(evaluated)
+        Ok(self.gather_around(positions, point, radius, f))
     }
 
     #[inline]
@@ -819,15 +811,29 @@ impl<const D: usize> NeighbourGrid<D> {
         positions: &[SVector<f64, D>],
         radii: &[f64],
         i: usize,
+        f: F,
+    ) -> usize
+    where
+        F: FnMut(usize, &SVector<f64, D>, f64),
+    {
+        self.gather_around(positions, &positions[i], radii[i], f)
+    }
+
+    /// The gather itself: every j closer than `radius` to `point`.
+    #[inline]
+    fn gather_around<F>(
+        &self,
+        positions: &[SVector<f64, D>],
+        point: &SVector<f64, D>,
+        radius: f64,
         mut f: F,
     ) -> usize
     where
         F: FnMut(usize, &SVector<f64, D>, f64),
     {
-        let r = radii[i];
-        let reach = r + self.skin;
-        let r2 = r * r;
-        let (st, probe) = self.stencil(&positions[i], reach, self.level_for(reach));
+        let reach = radius + self.skin;
+        let r2 = radius * radius;
+        let (st, probe) = self.stencil(point, reach, self.level_for(reach));
         let mut evaluated = 0;
         self.for_each_cell(&probe, reach, &st, |loc, _| {
             let mut visit = |j: usize, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
