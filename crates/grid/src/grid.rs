@@ -479,6 +479,20 @@ impl<const D: usize> NeighbourGrid<D> {
                 let c = unw[a] as f64 * w;
                 let d = (c - p.rel[a]).max(p.rel[a] - c - w).max(0.0);
                 d2 += d * d;
+            } else {
+                // The top stencil covered this periodic axis whole, so the
+                // unwrapped geometry says nothing: take the distance to the
+                // nearest image of the cell (children of a symmetric descent
+                // must still be pruned along this axis).
+                let nf = n as f64;
+                let u = (p.rel[a] / w).rem_euclid(nf);
+                let c = unw[a].rem_euclid(n) as f64;
+                let d = if u >= c && u <= c + 1.0 {
+                    0.0
+                } else {
+                    (c - u).rem_euclid(nf).min((u - c - 1.0).rem_euclid(nf))
+                };
+                d2 += (d * w) * (d * w);
             }
             let mut k = unw[a];
             if k < 0 {
