@@ -819,7 +819,7 @@ impl<const D: usize> NeighbourGrid<D> {
         Ok(self.gather_around(positions, point, radius, f))
     }
 
-    #[inline]
+    #[inline(always)]
     fn gather_unchecked<F>(
         &self,
         positions: &[SVector<f64, D>],
@@ -834,7 +834,7 @@ impl<const D: usize> NeighbourGrid<D> {
     }
 
     /// The gather itself: every j closer than `radius` to `point`.
-    #[inline]
+    #[inline(always)]
     fn gather_around<F>(
         &self,
         positions: &[SVector<f64, D>],
