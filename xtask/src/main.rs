@@ -1,24 +1,43 @@
+//! `cargo xtask bench`: work-precision diagrams.
+//!
 //! `cargo xtask verify [--quick] [--case NAME]...`: runs the verification
-//! suite and prints one table row per figure; exits 1 if any figure fails.
+//! suite, prints one table row per figure and writes
+//! `target/verify/report.md`; exits 1 if any figure fails.
 
 #![forbid(unsafe_code)]
 
+mod bench;
 mod verify;
 
 use std::process::ExitCode;
 
 const USAGE: &str = "\
-usage: cargo xtask verify [--quick] [--case NAME]... [--list]
+usage: cargo xtask verify [--quick] [--case NAME]... [--list] [--tolerances]
 
-  --quick       the reduced sweep that CI runs
+  --quick       the reduced sweep that CI runs (cases marked full-only are skipped)
   --case NAME   run only the cases whose name contains NAME (repeatable)
-  --list        list the cases and exit";
+  --list        list the cases and exit
+  --tolerances  print every case's declared tolerances and their sources
+
+Writes the table to stdout and target/verify/report.md with SVG plots.
+
+usage: cargo xtask bench [--quick] [--only sod|sedov]
+
+  work-precision diagrams (wall time against L1 error) of Sod and the 2-D
+  Sedov blast; CSV and SVG in target/bench/, the cheapest methods on stdout";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("verify") => match verify::Options::parse(&args[1..]) {
             Ok(opts) => verify::main(&opts),
+            Err(msg) => {
+                eprintln!("error: {msg}\n\n{USAGE}");
+                ExitCode::from(2)
+            }
+        },
+        Some("bench") => match bench::Options::parse(&args[1..]) {
+            Ok(opts) => bench::main(&opts),
             Err(msg) => {
                 eprintln!("error: {msg}\n\n{USAGE}");
                 ExitCode::from(2)

@@ -195,17 +195,7 @@ pub fn particles<const D: usize>(
             // (2) at −U/2, smoothed over Δ.
             let (r1, r2, u1, u2) = (rho_outer, rho_band, 0.5 * shear, -0.5 * shear);
             let (rm, um) = (0.5 * (r1 - r2), 0.5 * (u1 - u2));
-            let profile = |y: f64, a: f64, b: f64, m: f64| {
-                if y < 0.25 {
-                    a - m * ((y - 0.25) / smoothing).exp()
-                } else if y < 0.5 {
-                    b + m * ((0.25 - y) / smoothing).exp()
-                } else if y < 0.75 {
-                    b + m * ((y - 0.75) / smoothing).exp()
-                } else {
-                    a - m * ((0.75 - y) / smoothing).exp()
-                }
-            };
+            let profile = |y: f64, a: f64, b: f64, m: f64| kh_profile(y, a, b, m, smoothing);
             let n = x.len();
             let area = dx.powi(D as i32);
             let mut m = Vec::with_capacity(n);
@@ -324,4 +314,20 @@ fn shock_tube<const D: usize>(
         }
     }
     Ok(setup)
+}
+
+/// McNally, Lyra & Passy (2012) eqs. 1–4: the smoothed two-interface
+/// profile of density or shear velocity at height y in [0, 1): `outer`
+/// outside the band 1/4 < y < 3/4, `band` inside, `m` = (outer − band)/2,
+/// smoothed over `smoothing`. Shared by the SPH and mesh set-ups.
+pub(crate) fn kh_profile(y: f64, outer: f64, band: f64, m: f64, smoothing: f64) -> f64 {
+    if y < 0.25 {
+        outer - m * ((y - 0.25) / smoothing).exp()
+    } else if y < 0.5 {
+        band + m * ((0.25 - y) / smoothing).exp()
+    } else if y < 0.75 {
+        band + m * ((y - 0.75) / smoothing).exp()
+    } else {
+        outer - m * ((0.75 - y) / smoothing).exp()
+    }
 }

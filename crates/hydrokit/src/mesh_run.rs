@@ -63,6 +63,7 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
         (Initial::ShockTube { .. }, 1) => Ok(Box::new(EulerRun::<1>::new(scene)?)),
         (Initial::Sedov { .. }, 2) => Ok(Box::new(EulerRun::<2>::new(scene)?)),
         (Initial::Sedov { .. }, 3) => Ok(Box::new(EulerRun::<3>::new(scene)?)),
+        (Initial::KelvinHelmholtz { .. }, 2) => Ok(Box::new(EulerRun::<2>::new(scene)?)),
         (Initial::Advection { .. }, 1) => Ok(Box::new(AdvectionRun::new(scene)?)),
         (Initial::HeatDiffusion { .. }, 1) => Ok(Box::new(DiffusionRun::new(scene)?)),
         (i, d) => Err(SimError::Build(format!(
@@ -170,6 +171,44 @@ impl<const D: usize> EulerRun<D> {
                     })
                     .map_err(build_error)?;
                 (mesh, [Boundary::Outflow; D], state)
+            }
+            Initial::KelvinHelmholtz {
+                rho_band,
+                rho_outer,
+                shear,
+                pressure,
+                smoothing,
+                amplitude,
+                resolution,
+            } => {
+                // The same set-up as the SPH scene, sampled at cell centres
+                // of the periodic unit square.
+                let mesh = Mesh::<D>::unit(resolution).map_err(build_error)?;
+                let bc = [Boundary::Periodic; D];
+                let euler = Euler::new(mesh, gamma, scheme, bc).map_err(build_error)?;
+                let (u1, u2) = (0.5 * shear, -0.5 * shear);
+                let state = euler
+                    .state(|x| {
+                        let y = x[1.min(D - 1)];
+                        let mut v = [0.0; D];
+                        v[0] = crate::ic::kh_profile(y, u1, u2, 0.5 * (u1 - u2), smoothing);
+                        if D > 1 {
+                            v[1] = amplitude * (4.0 * std::f64::consts::PI * x[0]).sin();
+                        }
+                        Primitive {
+                            rho: crate::ic::kh_profile(
+                                y,
+                                rho_outer,
+                                rho_band,
+                                0.5 * (rho_outer - rho_band),
+                                smoothing,
+                            ),
+                            v,
+                            p: pressure,
+                        }
+                    })
+                    .map_err(build_error)?;
+                (mesh, bc, state)
             }
             other => return Err(SimError::Build(format!("{other:?} is not an Euler scene"))),
         };

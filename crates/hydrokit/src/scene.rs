@@ -400,7 +400,7 @@ pub struct Scene {
 }
 
 /// The built-in scenes: (name, TOML), embedded in the binary.
-pub const BUILT_IN: [(&str, &str); 11] = [
+pub const BUILT_IN: [(&str, &str); 12] = [
     ("sod", include_str!("../scenes/sod.toml")),
     ("sod-mesh", include_str!("../scenes/sod-mesh.toml")),
     ("sedov", include_str!("../scenes/sedov.toml")),
@@ -411,6 +411,10 @@ pub const BUILT_IN: [(&str, &str); 11] = [
     (
         "kelvin-helmholtz",
         include_str!("../scenes/kelvin-helmholtz.toml"),
+    ),
+    (
+        "kelvin-helmholtz-mesh",
+        include_str!("../scenes/kelvin-helmholtz-mesh.toml"),
     ),
     (
         "isentropic-compression",
@@ -798,7 +802,6 @@ impl Scene {
                 amplitude,
                 resolution: r,
             } => {
-                needs_method(Method::Sph, "kelvin-helmholtz")?;
                 needs_dim(&[2], "kelvin-helmholtz")?;
                 resolution(r)?;
                 positive("initial.rho_band", rho_band)?;

@@ -155,3 +155,40 @@ fn typical_error_messages() {
 fn list_snapshot() {
     insta::assert_snapshot!(hydrokit::scene::list_text());
 }
+
+/// The mesh Kelvin–Helmholtz scene: the SPH scene's McNally et al. (2012)
+/// profile at the cell centres (ρ = 2 in the band, 1 outside, shear ±½)
+/// in a doubly periodic box, so mass, momentum and energy are conserved
+/// to round-off.
+#[test]
+fn the_mesh_kelvin_helmholtz_scene_is_the_mcnally_set_up_and_conserves() {
+    let scene = Source::resolve("kelvin-helmholtz-mesh")
+        .unwrap()
+        .with_overrides(&["initial.resolution=32".into()])
+        .unwrap()
+        .scene()
+        .unwrap();
+    let mut sim = hydrokit::run::build(&scene).unwrap();
+    let cols = sim.columns();
+    let col = |n: &str| cols.iter().find(|c| c.0 == n).unwrap().1.clone();
+    let (y, rho, vx) = (col("y"), col("rho"), col("vx"));
+    for k in 0..y.len() {
+        let (band, far) = (y[k] > 0.25 && y[k] < 0.75, (y[k] - 0.5).abs());
+        if far < 0.15 {
+            assert!(band && (rho[k] - 2.0).abs() < 2e-2 && (vx[k] + 0.5).abs() < 2e-2);
+        } else if far > 0.35 {
+            assert!((rho[k] - 1.0).abs() < 2e-2 && (vx[k] - 0.5).abs() < 2e-2);
+        }
+    }
+    let c0 = sim.conserved();
+    for _ in 0..20 {
+        let dt = sim.dt().unwrap();
+        sim.step(dt).unwrap();
+    }
+    let c1 = sim.conserved();
+    assert!(((c1.mass - c0.mass) / c0.mass).abs() < 1e-13);
+    assert!(((c1.energy - c0.energy) / c0.energy).abs() < 1e-13);
+    for (a, b) in c0.momentum.iter().zip(&c1.momentum) {
+        assert!((b - a).abs() < 1e-13 * c0.mass, "momentum {a} -> {b}");
+    }
+}

@@ -1,6 +1,12 @@
 //! Neighbour-grid cases: the optimised queries against O(N²) brute force.
 
-use super::{Case, Figure, Mode, Runnable, Threshold};
+use super::{Case, Figure, Mode, Runnable, Threshold, Tol};
+
+const EXACT: Tol = Tol::new(
+    "particles with a wrong gather or symmetric list",
+    Threshold::AtMost(0.0),
+    "exact: the same lists as the O(N²) search",
+);
 use hydrokit_grid::{Axis, NeighbourGrid, SimBox};
 use nalgebra::SVector;
 
@@ -106,28 +112,26 @@ impl<const D: usize> Case for BruteForce<D> {
         Ok(Outcome { rows })
     }
 
+    fn tolerances(&self) -> Vec<Tol> {
+        vec![EXACT]
+    }
+
     fn analyse(&self, o: &Outcome) -> Vec<Figure> {
         let mut figs = Vec::new();
         for &(label, bad_g, bad_s, per) in &o.rows {
-            let exact = "exact: the same lists as the O(N²) search";
-            figs.push(Figure {
-                name: format!("{label}: particles with a wrong gather list"),
-                value: bad_g as f64,
-                threshold: Threshold::AtMost(0.0),
-                basis: exact,
-            });
-            figs.push(Figure {
-                name: format!("{label}: particles with a wrong symmetric list"),
-                value: bad_s as f64,
-                threshold: Threshold::AtMost(0.0),
-                basis: exact,
-            });
-            figs.push(Figure {
-                name: format!("{label}: gather distance evaluations per neighbour"),
-                value: per,
-                threshold: Threshold::Report,
-                basis: "work of the cell stencil, radii spread 10x",
-            });
+            figs.push(EXACT.figure(
+                format!("{label}: particles with a wrong gather list"),
+                bad_g as f64,
+            ));
+            figs.push(EXACT.figure(
+                format!("{label}: particles with a wrong symmetric list"),
+                bad_s as f64,
+            ));
+            figs.push(Figure::report(
+                format!("{label}: gather distance evaluations per neighbour"),
+                per,
+                "work of the cell stencil, radii spread 10x",
+            ));
         }
         figs
     }

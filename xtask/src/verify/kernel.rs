@@ -1,6 +1,6 @@
 //! Kernel cases: one per kernel, each checking 1-, 2- and 3-D.
 
-use super::{Case, Figure, Mode, Runnable, Threshold};
+use super::{Case, Figure, Mode, Runnable, Threshold, Tol};
 use hydrokit_kernel::validate::{
     derivative_errors, knot_jumps, normalisation_error, second_moment_error, sign_and_support,
     DerivativeErrors, KnotJumps,
@@ -25,6 +25,40 @@ fn published_gamma(kind: KernelKind) -> f64 {
         KernelKind::WendlandC6 => 2.449490,
     }
 }
+
+const QUAD: &str = "round-off: Gauss-Legendre is exact on each polynomial piece";
+const FD: &str = "central difference, truncation ~δ²=1e-12 x f'''/f'";
+const NORM: Tol = Tol::new("|∫W dV − 1|", Threshold::AtMost(1e-10), QUAD);
+const MOMENT: Tol = Tol::new(
+    "∫r²W dV rel. error",
+    Threshold::AtMost(1e-10),
+    "round-off, against the closed form",
+);
+const DERIV: Tol = Tol::new("∂W/∂r, ∂W/∂h vs FD (max rel)", Threshold::AtMost(1e-6), FD);
+const IDENTITY: Tol = Tol::new(
+    "∂W/∂h + (dW + r∂W/∂r)/h",
+    Threshold::AtMost(1e-12),
+    "round-off: exact identity",
+);
+const JUMP: Tol = Tol::new(
+    "W, ∂W/∂r jumps at knots",
+    Threshold::AtMost(1e-8),
+    "O(δ²) one-sided extrapolation, δ=1e-6",
+);
+const NON_NEGATIVE: Tol = Tol::new("min W", Threshold::AtLeast(0.0), "a kernel is non-negative");
+const SUPPORT: Tol = Tol::new(
+    "max |W| beyond support",
+    Threshold::AtMost(0.0),
+    "compact support, exactly",
+);
+const NEIGHBOURS_M4: Tol = Tol::new(
+    "3-D neighbours at η=1.2",
+    Threshold::Within {
+        expected: 57.9,
+        tol: 0.05,
+    },
+    "Price 2012, quoted to 3 figures",
+);
 
 struct KernelCase {
     kind: KernelKind,
@@ -113,102 +147,58 @@ impl Case for KernelCase {
         ])
     }
 
+    fn tolerances(&self) -> Vec<Tol> {
+        let mut t = vec![
+            NORM,
+            MOMENT,
+            DERIV,
+            IDENTITY,
+            JUMP,
+            NON_NEGATIVE,
+            SUPPORT,
+            Tol::new(
+                "3-D γ = H/(2σ)",
+                Threshold::Within {
+                    expected: published_gamma(self.kind),
+                    tol: 5e-7,
+                },
+                "SWIFT kernel_gamma / Dehnen & Aly 2012, 6 decimals",
+            ),
+        ];
+        if self.kind == KernelKind::M4 {
+            t.push(NEIGHBOURS_M4);
+        }
+        t
+    }
+
     fn analyse(&self, outcome: &Vec<Measured>) -> Vec<Figure> {
-        const QUAD: &str = "round-off: Gauss-Legendre is exact on each polynomial piece";
-        const FD: &str = "central difference, truncation ~δ²=1e-12 x f'''/f'";
+        let gamma = Case::tolerances(self)[7];
         let mut figs = Vec::new();
         for m in outcome {
             let d = m.dim;
-            let mut push = |name: &str, value: f64, threshold: Threshold, basis: &'static str| {
-                figs.push(Figure {
-                    name: format!("{d}-D {name}"),
-                    value,
-                    threshold,
-                    basis,
-                });
+            let mut push = |name: &str, value: f64, tol: Tol| {
+                figs.push(tol.figure(format!("{d}-D {name}"), value))
             };
-            push(
-                "|∫W dV − 1|",
-                m.normalisation,
-                Threshold::AtMost(1e-10),
-                QUAD,
-            );
-            push(
-                "∫r²W dV rel. error",
-                m.second_moment,
-                Threshold::AtMost(1e-10),
-                "round-off, against the closed form",
-            );
-            push(
-                "∂W/∂r vs FD (max rel)",
-                m.derivatives.dw_dr,
-                Threshold::AtMost(1e-6),
-                FD,
-            );
-            push(
-                "∂W/∂h vs FD (max rel)",
-                m.derivatives.dw_dh,
-                Threshold::AtMost(1e-6),
-                FD,
-            );
-            push(
-                "∂W/∂h + (dW + r∂W/∂r)/h",
-                m.derivatives.identity,
-                Threshold::AtMost(1e-12),
-                "round-off: exact identity",
-            );
-            push(
-                "W jump at knots",
-                m.jumps.w,
-                Threshold::AtMost(1e-8),
-                "O(δ²) one-sided extrapolation, δ=1e-6",
-            );
-            push(
-                "∂W/∂r jump at knots",
-                m.jumps.dw_dr,
-                Threshold::AtMost(1e-8),
-                "O(δ²) one-sided extrapolation, δ=1e-6",
-            );
-            push(
-                "min W",
-                m.min_w,
-                Threshold::AtLeast(0.0),
-                "a kernel is non-negative",
-            );
-            push(
-                "max |W| beyond support",
-                m.outside,
-                Threshold::AtMost(0.0),
-                "compact support, exactly",
-            );
+            push("|∫W dV − 1|", m.normalisation, NORM);
+            push("∫r²W dV rel. error", m.second_moment, MOMENT);
+            push("∂W/∂r vs FD (max rel)", m.derivatives.dw_dr, DERIV);
+            push("∂W/∂h vs FD (max rel)", m.derivatives.dw_dh, DERIV);
+            push("∂W/∂h + (dW + r∂W/∂r)/h", m.derivatives.identity, IDENTITY);
+            push("W jump at knots", m.jumps.w, JUMP);
+            push("∂W/∂r jump at knots", m.jumps.dw_dr, JUMP);
+            push("min W", m.min_w, NON_NEGATIVE);
+            push("max |W| beyond support", m.outside, SUPPORT);
             if d == 3 {
-                push(
-                    "γ = H/(2σ)",
-                    m.gamma,
-                    Threshold::Within {
-                        expected: published_gamma(self.kind),
-                        tol: 5e-7,
-                    },
-                    "SWIFT kernel_gamma / Dehnen & Aly 2012, 6 decimals",
-                );
+                push("γ = H/(2σ)", m.gamma, gamma);
             }
             if self.kind == KernelKind::M4 && d == 3 {
-                push(
-                    "neighbours at η=1.2",
-                    m.neighbours,
-                    Threshold::Within {
-                        expected: 57.9,
-                        tol: 0.05,
-                    },
-                    "Price 2012, quoted to 3 figures",
-                );
+                push("neighbours at η=1.2", m.neighbours, NEIGHBOURS_M4);
             } else {
-                push(
-                    "neighbours at default η",
+                figs.push(Figure::report(
+                    format!("{d}-D neighbours at default η"),
                     m.neighbours,
-                    Threshold::Report,
                     "V_d (support·η)^d",
-                );
+                ));
             }
         }
         figs

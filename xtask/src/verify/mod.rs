@@ -7,6 +7,7 @@
 mod grid;
 mod kernel;
 mod mesh;
+mod report;
 mod sph;
 
 use std::fmt::Write as _;
@@ -28,6 +29,7 @@ pub struct Options {
     quick: bool,
     cases: Vec<String>,
     list: bool,
+    tolerances: bool,
 }
 
 impl Options {
@@ -39,6 +41,7 @@ impl Options {
             match arg.as_str() {
                 "--quick" => opts.quick = true,
                 "--list" => opts.list = true,
+                "--tolerances" => opts.tolerances = true,
                 "--case" => match it.next() {
                     Some(name) => opts.cases.push(name.clone()),
                     None => return Err("--case needs a NAME".into()),
@@ -81,7 +84,53 @@ pub struct Figure {
     pub basis: &'static str,
 }
 
+/// A tolerance a case declares: the threshold its judged figures of one
+/// kind must meet and where it comes from. Judged figures are made from
+/// these ([`Tol::figure`]), the driver refuses a judged figure whose
+/// threshold is not declared, and the declared list is an insta snapshot,
+/// so a tolerance cannot loosen or disappear without a reviewed change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tol {
+    /// Which figures it judges, e.g. `plateau rho / exact - 1`.
+    pub what: &'static str,
+    /// What they must satisfy.
+    pub threshold: Threshold,
+    /// Why: the method's order, a published figure, round-off.
+    pub basis: &'static str,
+}
+
+impl Tol {
+    /// A declared tolerance.
+    pub const fn new(what: &'static str, threshold: Threshold, basis: &'static str) -> Self {
+        Self {
+            what,
+            threshold,
+            basis,
+        }
+    }
+
+    /// A figure judged against this tolerance.
+    pub fn figure(&self, name: impl Into<String>, value: f64) -> Figure {
+        Figure {
+            name: name.into(),
+            value,
+            threshold: self.threshold,
+            basis: self.basis,
+        }
+    }
+}
+
 impl Figure {
+    /// A figure reported for the reader, not judged.
+    pub fn report(name: impl Into<String>, value: f64, basis: &'static str) -> Self {
+        Figure {
+            name: name.into(),
+            value,
+            threshold: Threshold::Report,
+            basis,
+        }
+    }
+
     /// `Some(pass)` for judged figures, `None` for reported ones. NaN fails.
     pub fn passes(&self) -> Option<bool> {
         let v = self.value;
@@ -103,6 +152,12 @@ pub trait Case {
     type Outcome;
     /// Unique name, `group/item`, matched by `--case`.
     fn name(&self) -> String;
+    /// The tolerances its judged figures use.
+    fn tolerances(&self) -> Vec<Tol>;
+    /// Whether `--quick` runs it (false: full run only).
+    fn quick(&self) -> bool {
+        true
+    }
     /// Builds the set-up for the mode.
     fn prepare(&self, mode: Mode) -> Self::Setup;
     /// Does the work.
@@ -111,55 +166,150 @@ pub trait Case {
     fn analyse(&self, outcome: &Self::Outcome) -> Vec<Figure>;
 }
 
+/// What a case leaves for the report besides its figures: plots.
+#[derive(Debug, Default)]
+pub struct Extras {
+    /// Plots for `target/verify/report.md`.
+    pub plots: Vec<report::Plot>,
+}
+
 /// A case whose run measures and judges in one function (for cases whose
-/// figures are computed as they are measured): `prepare` passes the mode,
-/// `run` returns the figures with their thresholds, `analyse` keeps them.
+/// figures are computed as they are measured): `run` returns the figures,
+/// made from the declared tolerances, and may add plots to the report.
 pub struct Simple {
     name: &'static str,
-    body: fn(Mode) -> Result<Vec<Figure>, String>,
+    tolerances: &'static [Tol],
+    quick: bool,
+    body: Body,
 }
+
+/// The function of a [`Simple`] case.
+pub type Body = fn(Mode, &mut Extras) -> Result<Vec<Figure>, String>;
 
 impl Simple {
-    /// A case named `name` running `body`.
-    pub fn new(name: &'static str, body: fn(Mode) -> Result<Vec<Figure>, String>) -> Self {
-        Self { name, body }
+    /// A case named `name`, judged by `tolerances`, running `body`, part
+    /// of `--quick`.
+    pub fn new(name: &'static str, tolerances: &'static [Tol], body: Body) -> Self {
+        Self {
+            name,
+            tolerances,
+            quick: true,
+            body,
+        }
+    }
+
+    /// The same, run only in the full suite.
+    pub fn full_only(name: &'static str, tolerances: &'static [Tol], body: Body) -> Self {
+        Self {
+            quick: false,
+            ..Self::new(name, tolerances, body)
+        }
     }
 }
 
-impl Case for Simple {
-    type Setup = Mode;
-    type Outcome = Vec<Figure>;
-    fn name(&self) -> String {
-        self.name.to_string()
-    }
-    fn prepare(&self, mode: Mode) -> Mode {
-        mode
-    }
-    fn run(&self, mode: Mode) -> Result<Vec<Figure>, String> {
-        (self.body)(mode)
-    }
-    fn analyse(&self, figures: &Vec<Figure>) -> Vec<Figure> {
-        figures.clone()
-    }
-}
-
-/// Object-safe face of [`Case`], so the registry can hold mixed cases.
+/// Object-safe face of a case, so the registry can hold mixed cases.
 pub trait Runnable {
     /// The case's name.
     fn name(&self) -> String;
+    /// The tolerances its judged figures use.
+    fn tolerances(&self) -> Vec<Tol>;
+    /// Whether `--quick` runs it.
+    fn quick(&self) -> bool;
     /// prepare, run, analyse.
-    fn execute(&self, mode: Mode) -> Result<Vec<Figure>, String>;
+    fn execute(&self, mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String>;
 }
 
 impl<C: Case> Runnable for C {
     fn name(&self) -> String {
         Case::name(self)
     }
-    fn execute(&self, mode: Mode) -> Result<Vec<Figure>, String> {
+    fn tolerances(&self) -> Vec<Tol> {
+        Case::tolerances(self)
+    }
+    fn quick(&self) -> bool {
+        Case::quick(self)
+    }
+    fn execute(&self, mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
         let setup = self.prepare(mode);
         let outcome = self.run(setup)?;
         Ok(self.analyse(&outcome))
     }
+}
+
+impl Runnable for Simple {
+    fn name(&self) -> String {
+        self.name.to_string()
+    }
+    fn tolerances(&self) -> Vec<Tol> {
+        self.tolerances.to_vec()
+    }
+    fn quick(&self) -> bool {
+        self.quick
+    }
+    fn execute(&self, mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
+        (self.body)(mode, extras)
+    }
+}
+
+/// Checks a case's figures against its declared tolerances: a judged
+/// figure with an undeclared threshold, or a declared tolerance that no
+/// figure used, is an error message each.
+pub fn audit(tolerances: &[Tol], figures: &[Figure]) -> Vec<String> {
+    let mut problems = Vec::new();
+    for f in figures.iter().filter(|f| f.threshold != Threshold::Report) {
+        if !tolerances
+            .iter()
+            .any(|t| t.threshold == f.threshold && t.basis == f.basis)
+        {
+            problems.push(format!(
+                "figure `{}` is judged against an undeclared tolerance {} ({})",
+                f.name,
+                fmt_threshold(f.threshold),
+                f.basis
+            ));
+        }
+    }
+    for t in tolerances {
+        if !figures
+            .iter()
+            .any(|f| t.threshold == f.threshold && t.basis == f.basis)
+        {
+            problems.push(format!(
+                "declared tolerance `{}` ({}) judged no figure",
+                t.what,
+                fmt_threshold(t.threshold)
+            ));
+        }
+    }
+    problems
+}
+
+/// The declared tolerances of every case as a table: the insta snapshot
+/// that keeps them from loosening silently.
+pub fn tolerance_table(cases: &[Box<dyn Runnable>]) -> String {
+    let mut out = String::new();
+    for case in cases {
+        let _ = writeln!(
+            out,
+            "{}{}",
+            case.name(),
+            if case.quick() {
+                ""
+            } else {
+                "  [full run only]"
+            }
+        );
+        for t in case.tolerances() {
+            let _ = writeln!(
+                out,
+                "    {}: {}  ({})",
+                t.what,
+                fmt_threshold(t.threshold),
+                t.basis
+            );
+        }
+    }
+    out
 }
 
 /// Every case, in the order they are printed.
@@ -289,13 +439,23 @@ pub fn render(rows: &[Row]) -> String {
     out
 }
 
-/// Runs the selected cases and prints the table; exit status 1 on a failure.
+/// Runs the selected cases, prints the table and writes
+/// `target/verify/report.md`; exit status 1 on a failure.
 pub fn main(opts: &Options) -> ExitCode {
     let all = registry();
     if opts.list {
         for case in &all {
-            println!("{}", case.name());
+            let tag = if case.quick() {
+                ""
+            } else {
+                "  (full run only)"
+            };
+            println!("{}{tag}", case.name());
         }
+        return ExitCode::SUCCESS;
+    }
+    if opts.tolerances {
+        print!("{}", tolerance_table(&all));
         return ExitCode::SUCCESS;
     }
     let selected: Vec<_> = all
@@ -314,28 +474,70 @@ pub fn main(opts: &Options) -> ExitCode {
     let mode = if opts.quick { Mode::Quick } else { Mode::Full };
     let start = Instant::now();
     let mut rows = Vec::new();
-    let n_cases = selected.len();
+    let mut extras = Extras::default();
+    let mut timings = Vec::new();
+    let mut skipped = Vec::new();
     for case in selected {
         let name = case.name();
-        match case.execute(mode) {
-            Ok(figures) => rows.extend(figures.into_iter().map(|f| Row {
-                case: name.clone(),
-                figure: Ok(f),
-            })),
+        // A case named with --case runs whatever the mode.
+        if mode == Mode::Quick && !case.quick() && opts.cases.is_empty() {
+            skipped.push(name);
+            continue;
+        }
+        let t0 = Instant::now();
+        eprintln!("verify: {name} ...");
+        // A panic anywhere in a case is a failure of that case, not of the
+        // suite: the other cases still run and report.
+        let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            case.execute(mode, &mut extras)
+        }))
+        .unwrap_or_else(|p| {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Err(format!("panicked: {msg}"))
+        });
+        match result {
+            Ok(figures) => {
+                let problems = audit(&case.tolerances(), &figures);
+                rows.extend(figures.into_iter().map(|f| Row {
+                    case: name.clone(),
+                    figure: Ok(f),
+                }));
+                rows.extend(problems.into_iter().map(|p| Row {
+                    case: name.clone(),
+                    figure: Err(p),
+                }));
+            }
             Err(msg) => rows.push(Row {
-                case: name,
+                case: name.clone(),
                 figure: Err(msg),
             }),
         }
+        timings.push((name, t0.elapsed().as_secs_f64()));
     }
+    let elapsed = start.elapsed().as_secs_f64();
+    let mode_name = if opts.quick { "quick" } else { "full" };
     // The count line closes the output, so the mode goes first.
     println!(
-        "mode: {}, {} cases, {:.1} s\n",
-        if opts.quick { "quick" } else { "full" },
-        n_cases,
-        start.elapsed().as_secs_f64()
+        "mode: {mode_name}, {} cases, {elapsed:.1} s\n",
+        timings.len()
     );
-    print!("{}", render(&rows));
+    if !skipped.is_empty() {
+        println!("full run only, skipped: {}\n", skipped.join(", "));
+    }
+    let table = render(&rows);
+    let dir = std::path::Path::new("target/verify");
+    match report::write(dir, mode_name, elapsed, &rows, &timings, &extras.plots) {
+        Ok(path) => eprintln!("verify: report in {}", path.display()),
+        Err(e) => rows.push(Row {
+            case: "report".into(),
+            figure: Err(format!("cannot write {}: {e}", dir.display())),
+        }),
+    }
+    print!("{table}");
     if rows.iter().any(|r| r.passes() == Some(false)) {
         ExitCode::FAILURE
     } else {
@@ -428,6 +630,33 @@ mod tests {
         assert!(o.quick && o.cases == ["kernel"]);
         assert!(Options::parse(&["--case".into()]).is_err());
         assert!(Options::parse(&["--fast".into()]).is_err());
+    }
+
+    /// Every case's declared tolerances: loosening or dropping one changes
+    /// this snapshot.
+    #[test]
+    fn tolerances() {
+        insta::assert_snapshot!(tolerance_table(&registry()));
+    }
+
+    #[test]
+    fn audit_finds_undeclared_and_unused() {
+        const A: Tol = Tol::new("a", Threshold::AtMost(1.0), "x");
+        const B: Tol = Tol::new("b", Threshold::AtLeast(2.0), "y");
+        assert!(audit(&[A], &[A.figure("a1", 0.5), A.figure("a2", 0.7)]).is_empty());
+        let loosened = Figure {
+            threshold: Threshold::AtMost(2.0),
+            ..A.figure("a1", 0.5)
+        };
+        let p = audit(&[A], &[A.figure("a0", 0.1), loosened]);
+        assert_eq!(p.len(), 1);
+        assert!(p[0].contains("a1") && p[0].contains("undeclared"), "{p:?}");
+        let p = audit(
+            &[A, B],
+            &[A.figure("a", 0.1), Figure::report("r", 1.0, "z")],
+        );
+        assert_eq!(p.len(), 1);
+        assert!(p[0].contains("`b`") && p[0].contains("no figure"), "{p:?}");
     }
 
     #[test]

@@ -1,31 +1,112 @@
 //! SPH cases through the facade's scenes: the Sod table for both
-//! formulations with and without a viscosity switch, the 2-D Sedov blast,
-//! the Gresho–Chan vortex with and without the Balsara switch, Noh's
-//! implosion, Kelvin–Helmholtz growth, the isentropic compression and the
-//! largest stable Courant number of the leapfrog.
+//! formulations with and without a viscosity switch, the Sedov blast in
+//! 2-D (global and block timesteps) and 3-D, the Gresho–Chan vortex with
+//! and without the Balsara switch, Noh's implosion, Kelvin–Helmholtz growth
+//! (SPH with and without conduction, and the mesh), the isentropic
+//! compression, the leapfrog's stability limit and the conservation table.
 
-use super::{slope, Figure, Mode, Runnable, Simple, Threshold};
-use hydrokit::exact::riemann::{solve, Primitive as P1, Wave};
+use super::mesh::{SodExact, PLATEAU};
+use super::report::{convergence_panel, Plot};
+use super::{slope, Extras, Figure, Mode, Runnable, Simple, Threshold, Tol};
 use hydrokit::exact::sedov::Sedov;
+use hydrokit::output::{Curve, Panel, Scale, Style};
 use hydrokit::run::build;
 use hydrokit::scene::{Scene, Source};
 use hydrokit::sim::Simulation;
 
 pub fn register(cases: &mut Vec<Box<dyn Runnable>>) {
-    cases.push(Box::new(Simple::new("sph/sod", sod_table)));
-    cases.push(Box::new(Simple::new("sph/sedov-2d", sedov_2d)));
-    cases.push(Box::new(Simple::new("sph/gresho", gresho)));
-    cases.push(Box::new(Simple::new("sph/noh-2d", noh)));
+    cases.push(Box::new(Simple::new(
+        "sph/sod",
+        &[SOD_SLOPE, PLATEAU],
+        sod_table,
+    )));
+    cases.push(Box::new(Simple::new(
+        "sph/sedov-2d",
+        &[SEDOV_RADIUS, SEDOV_ENERGY],
+        sedov_2d,
+    )));
+    cases.push(Box::new(Simple::full_only(
+        "sph/sedov-3d",
+        &[SEDOV_RADIUS, SEDOV_ENERGY],
+        sedov_3d,
+    )));
+    cases.push(Box::new(Simple::full_only(
+        "sph/sedov-block-timesteps",
+        &[SEDOV_RADIUS, SEDOV_ENERGY],
+        sedov_block,
+    )));
+    cases.push(Box::new(Simple::new("sph/gresho", &[BALSARA], gresho)));
+    cases.push(Box::new(Simple::new("sph/noh-2d", &[], noh)));
     cases.push(Box::new(Simple::new(
         "sph/kelvin-helmholtz",
+        &[],
         kelvin_helmholtz,
     )));
     cases.push(Box::new(Simple::new(
         "sph/isentropic-compression",
+        &[ENTROPY_EXACT],
         isentropic,
     )));
-    cases.push(Box::new(Simple::new("sph/stability-limit", stability)));
+    cases.push(Box::new(Simple::new(
+        "sph/stability-limit",
+        &[LEAPFROG_CFL, CLEAN_STOP],
+        stability,
+    )));
+    cases.push(Box::new(Simple::new(
+        "sph/conservation",
+        &[MASS, MOMENTUM],
+        conservation,
+    )));
 }
+
+const SOD_SLOPE: Tol = Tol::new(
+    "fitted slope of L1 rho",
+    Threshold::AtLeast(0.5),
+    "discontinuities bound L1 rates to h^0.5..h^1",
+);
+const SEDOV_RADIUS: Tol = Tol::new(
+    "R_shock / R(t) - 1",
+    Threshold::Within {
+        expected: 0.0,
+        tol: 0.02,
+    },
+    "issue: SPH within 2%; Sedov (1959) via hydrokit-exact",
+);
+const SEDOV_ENERGY: Tol = Tol::new(
+    "|energy relative change|, global and block timesteps",
+    Threshold::AtMost(1e-3),
+    "issue: leapfrog with viscous heating to 1e-3",
+);
+const BALSARA: Tol = Tol::new(
+    "L1 v_phi with / without the Balsara switch",
+    Threshold::AtMost(1.0),
+    "issue: the switch must lower the shear-flow error (Balsara 1995)",
+);
+const ENTROPY_EXACT: Tol = Tol::new(
+    "entropy formulation: max |dA/A|",
+    Threshold::AtMost(1e-14),
+    "A is not integrated without dissipation (round-off)",
+);
+const LEAPFROG_CFL: Tol = Tol::new(
+    "leapfrog: largest stable C h/v_sig",
+    Threshold::AtLeast(0.3),
+    "the default CFL 0.3 must be stable; theory ~1 (Courant)",
+);
+const CLEAN_STOP: Tol = Tol::new(
+    "unstable runs that panicked or left a non-finite state",
+    Threshold::AtMost(0.0),
+    "an unstable run must stop with an error, never panic or write NaN",
+);
+const MASS: Tol = Tol::new(
+    "|mass relative change|",
+    Threshold::AtMost(1e-14),
+    "particle masses are never changed (round-off of the sum)",
+);
+const MOMENTUM: Tol = Tol::new(
+    "|momentum change| / sum m|v|",
+    Threshold::AtMost(1e-12),
+    "antisymmetric pair forces, periodic or force-free edges (round-off)",
+);
 
 fn scene(name: &str, sets: &[String]) -> Result<Scene, String> {
     Source::resolve(name)
@@ -59,19 +140,12 @@ fn column<'a>(cols: &'a [(String, Vec<f64>)], name: &str) -> &'a [f64] {
         .unwrap_or(&[])
 }
 
-fn sod_table(mode: Mode) -> Result<Vec<Figure>, String> {
+fn sod_table(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
     let ns: Vec<usize> = match mode {
         Mode::Quick => vec![200, 400, 800],
         Mode::Full => vec![200, 400, 800, 1600],
     };
-    let exact =
-        solve(P1::new(1.0, 0.0, 1.0), P1::new(0.125, 0.0, 0.1), 1.4).map_err(|e| e.to_string())?;
-    let star = exact.star().ok_or("no star state")?;
-    let Wave::Shock { speed } = exact.right_wave() else {
-        return Err("Sod's right wave is not a shock".into());
-    };
-    let t = 0.2;
-    let (x_contact, x_shock) = (0.5 + star.u * t, 0.5 + speed * t);
+    let sod = SodExact::new()?;
     let variants = [
         (
             "entropy, alpha = 1",
@@ -95,7 +169,9 @@ fn sod_table(mode: Mode) -> Result<Vec<Figure>, String> {
         ),
     ];
     let mut figures = Vec::new();
-    for (label, formulation, switch) in variants {
+    let mut series = Vec::new();
+    let mut profiles = Vec::new();
+    for (k, (label, formulation, switch)) in variants.iter().enumerate() {
         let mut errs = Vec::new();
         let mut last = None;
         for &n in &ns {
@@ -114,81 +190,103 @@ fn sod_table(mode: Mode) -> Result<Vec<Figure>, String> {
                     .map(|c| c.l1)
                     .unwrap_or(f64::NAN)
             };
-            figures.push(Figure {
-                name: format!(
-                    "{label}: L1 rho / v / P at {} particles in the dense half: rho",
-                    n / 2
-                ),
-                value: l1("rho"),
-                threshold: Threshold::Report,
-                basis: "volume-weighted over [0, 1], exact Riemann solution",
-            });
-            figures.push(Figure {
-                name: format!("{label}: L1 v at {}", n / 2),
-                value: l1("v"),
-                threshold: Threshold::Report,
-                basis: "volume-weighted over [0, 1]",
-            });
-            figures.push(Figure {
-                name: format!("{label}: L1 P at {}", n / 2),
-                value: l1("p"),
-                threshold: Threshold::Report,
-                basis: "volume-weighted over [0, 1]",
-            });
+            let basis = "volume-weighted over [0, 1], exact Riemann solution";
+            let half = n / 2;
+            figures.push(Figure::report(
+                format!("{label}: L1 rho at {half} particles in the dense half"),
+                l1("rho"),
+                basis,
+            ));
+            figures.push(Figure::report(
+                format!("{label}: L1 v at {half}"),
+                l1("v"),
+                basis,
+            ));
+            figures.push(Figure::report(
+                format!("{label}: L1 P at {half}"),
+                l1("p"),
+                basis,
+            ));
             errs.push(l1("rho"));
             last = Some(sim.columns());
         }
-        figures.push(Figure {
-            name: format!("{label}: fitted slope of L1 rho"),
-            value: slope(&ns, &errs),
-            threshold: Threshold::AtLeast(0.5),
-            basis: "discontinuities bound L1 rates to h^0.5..h^1",
-        });
+        let p = slope(&ns, &errs);
+        figures.push(SOD_SLOPE.figure(format!("{label}: fitted slope of L1 rho"), p));
+        series.push((
+            label.to_string(),
+            ns.iter().map(|n| n / 2).collect(),
+            errs,
+            p,
+        ));
         // Post-shock plateau between contact and shock at the finest run.
         let cols = last.ok_or("no run")?;
-        let (x, rho, p) = (column(&cols, "x"), column(&cols, "rho"), column(&cols, "p"));
-        let inside: Vec<usize> = (0..x.len())
-            .filter(|&i| x[i] > x_contact + 0.03 && x[i] < x_shock - 0.03)
-            .collect();
+        let (x, rho, v, pr) = (
+            column(&cols, "x"),
+            column(&cols, "rho"),
+            column(&cols, "vx"),
+            column(&cols, "p"),
+        );
+        let inside = sod.plateau(x);
         if inside.is_empty() {
             return Err("no particles on the post-shock plateau".into());
         }
         let mean = |v: &[f64]| inside.iter().map(|&i| v[i]).sum::<f64>() / inside.len() as f64;
-        figures.push(Figure {
-            name: format!("{label}: plateau rho / exact - 1"),
-            value: mean(rho) / star.rho_right - 1.0,
-            threshold: Threshold::Within {
-                expected: 0.0,
-                tol: 0.02,
-            },
-            basis: "issue: post-shock plateau within 2%",
-        });
-        figures.push(Figure {
-            name: format!("{label}: plateau P / exact - 1"),
-            value: mean(p) / star.p - 1.0,
-            threshold: Threshold::Within {
-                expected: 0.0,
-                tol: 0.02,
-            },
-            basis: "issue: post-shock plateau within 2%",
-        });
-        let ringing = inside
-            .iter()
-            .map(|&i| (rho[i] / star.rho_right - 1.0).abs())
-            .fold(0.0, f64::max);
-        figures.push(Figure {
-            name: format!("{label}: post-shock ringing max |rho/rho* - 1|"),
-            value: ringing,
-            threshold: Threshold::Report,
-            basis: "oscillation behind the shock",
-        });
+        figures.push(PLATEAU.figure(
+            format!("{label}: plateau rho / exact - 1"),
+            mean(rho) / sod.rho_star_right - 1.0,
+        ));
+        figures.push(PLATEAU.figure(
+            format!("{label}: plateau P / exact - 1"),
+            mean(pr) / sod.p_star - 1.0,
+        ));
+        figures.push(Figure::report(
+            format!("{label}: post-shock ringing max |rho/rho* - 1|"),
+            inside
+                .iter()
+                .map(|&i| (rho[i] / sod.rho_star_right - 1.0).abs())
+                .fold(0.0, f64::max),
+            "oscillation behind the shock",
+        ));
+        if k == 0 || k == 3 {
+            // Only the half [0, 1] the exact solution describes.
+            let keep: Vec<usize> = (0..x.len()).filter(|&i| x[i] <= 1.0).collect();
+            let pick = |c: &[f64]| keep.iter().map(|&i| c[i]).collect::<Vec<f64>>();
+            profiles.push((
+                format!("{label}, {} particles", ns[ns.len() - 1] / 2),
+                [pick(x), pick(rho), pick(v), pick(pr)],
+            ));
+        }
     }
+    let runs: Vec<_> = profiles
+        .iter()
+        .map(|(name, [x, rho, v, p])| {
+            (
+                name.clone(),
+                x.as_slice(),
+                rho.as_slice(),
+                v.as_slice(),
+                p.as_slice(),
+            )
+        })
+        .collect();
+    extras.plots.push(sod.profile_plot(
+        "sph-sod-profile.svg",
+        "Sod shock tube with SPH, t = 0.2",
+        &runs,
+    ));
+    extras.plots.push(Plot {
+        file: "sph-sod-convergence.svg".into(),
+        title: "Sod with SPH: L1(ρ) against particles in the dense half".into(),
+        x_label: "particles in the dense half".into(),
+        panels: vec![convergence_panel("L1(rho)", &series)],
+        caption: "Both formulations, constant alpha = 1 and the Morris-Monaghan switch.".into(),
+    });
     Ok(figures)
 }
 
-/// Shock radius of a radial density profile: where the binned density,
-/// coming in from outside, crosses the middle of the strong-shock jump.
-fn shock_radius(r: &[f64], rho: &[f64], bin: f64, r_max: f64, jump_mid: f64) -> Option<(f64, f64)> {
+/// Binned radial density profile: (bin centre, mean density) of the
+/// non-empty bins of width `bin` out to `r_max`.
+fn radial_profile(r: &[f64], rho: &[f64], bin: f64, r_max: f64) -> Vec<(f64, f64)> {
     let bins = (r_max / bin) as usize;
     let (mut sum, mut num) = (vec![0.0; bins], vec![0usize; bins]);
     for (ri, v) in r.iter().zip(rho) {
@@ -198,65 +296,227 @@ fn shock_radius(r: &[f64], rho: &[f64], bin: f64, r_max: f64, jump_mid: f64) -> 
             num[b] += 1;
         }
     }
-    let prof: Vec<(f64, f64)> = (0..bins)
+    (0..bins)
         .filter(|&b| num[b] > 0)
         .map(|b| ((b as f64 + 0.5) * bin, sum[b] / num[b] as f64))
-        .collect();
-    let peak = prof.iter().map(|p| p.1).fold(0.0, f64::max);
-    let k = prof.iter().rposition(|p| p.1 >= jump_mid)?;
-    let (a, b) = (prof[k], *prof.get(k + 1)?);
-    Some((a.0 + (a.1 - jump_mid) / (a.1 - b.1) * (b.0 - a.0), peak))
+        .collect()
 }
 
-fn sedov_2d(mode: Mode) -> Result<Vec<Figure>, String> {
+/// Where the binned profile, coming in from outside, first reaches
+/// `level` (linear interpolation between bins).
+fn crossing(prof: &[(f64, f64)], level: f64) -> Option<f64> {
+    let k = prof.iter().rposition(|p| p.1 >= level)?;
+    let (a, b) = (prof[k], *prof.get(k + 1)?);
+    Some(a.0 + (a.1 - level) / (a.1 - b.1) * (b.0 - a.0))
+}
+
+/// The Sedov blast of `name` at `n` particles per side, with global or
+/// block timesteps: (R_shock / R(t) − 1, peak / 6, |ΔE/E|, steps, force
+/// evaluations, the radial profile and the exact one).
+struct SedovRun {
+    radius_error: f64,
+    peak: f64,
+    energy: f64,
+    steps: u64,
+    force_evaluations: u64,
+    profile: Vec<(f64, f64)>,
+    exact: Vec<(f64, f64)>,
+}
+
+fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<SedovRun, String> {
+    let mut sets = vec![format!("initial.resolution={n}")];
+    if block {
+        sets.push("numerics.block_timesteps=true".into());
+    }
+    let sc = scene(name, &sets)?;
+    let initial = build(&sc).map_err(|e| e.to_string())?.conserved().energy;
+    let sim = drive(&sc, |_| {})?;
+    let cols = sim.columns();
+    let (x, y, rho) = (column(&cols, "x"), column(&cols, "y"), column(&cols, "rho"));
+    let z = column(&cols, "z");
+    let r: Vec<f64> = (0..x.len())
+        .map(|i| {
+            let zz = z.get(i).copied().unwrap_or(0.0);
+            (x[i] * x[i] + y[i] * y[i] + zz * zz).sqrt()
+        })
+        .collect();
+    let gamma = sc.physics.gamma;
+    let spacing = 1.0 / n as f64;
+    let prof = radial_profile(&r, rho, 0.5 * spacing, 0.5);
+    let peak = prof.iter().map(|p| p.1).fold(0.0, f64::max);
+    // 2-D: the middle of the strong-shock jump, 1 → (γ+1)/(γ−1). 3-D at
+    // the resolutions affordable here smooths the peak below that level,
+    // so the front is located at half the measured peak (SPH smooths the
+    // front symmetrically about the shock).
+    let level = if half_peak {
+        0.5 * (1.0 + peak)
+    } else {
+        0.5 * (1.0 + (gamma + 1.0) / (gamma - 1.0))
+    };
+    let r_shock = crossing(&prof, level).ok_or("no shock found")?;
+    let dim = sc.dimension;
+    let sedov = Sedov::new(dim, gamma, 1.0, 1.0).map_err(|e| e.to_string())?;
+    let r_exact = sedov.shock_radius(sc.t_end).map_err(|e| e.to_string())?;
+    let exact = (0..=2000)
+        .map(|k| {
+            let rr = 0.5 * k as f64 / 2000.0;
+            (
+                rr,
+                sedov
+                    .profile(rr, sc.t_end)
+                    .map(|s| s.rho)
+                    .unwrap_or(f64::NAN),
+            )
+        })
+        .filter(|p| p.1.is_finite())
+        .collect();
+    let stage = |name: &str| {
+        sim.stages()
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|s| s.1)
+            .unwrap_or(0)
+    };
+    Ok(SedovRun {
+        radius_error: r_shock / r_exact - 1.0,
+        peak: peak / ((gamma + 1.0) / (gamma - 1.0)),
+        energy: ((sim.conserved().energy - initial) / initial).abs(),
+        steps: sim.steps(),
+        force_evaluations: stage("particle-force-evaluations"),
+        profile: prof,
+        exact,
+    })
+}
+
+fn sedov_figures(label: &str, dims: &str, t: f64, run: &SedovRun, mode: &str) -> Vec<Figure> {
+    vec![
+        SEDOV_RADIUS.figure(
+            format!("{label}, {mode}: R_shock / R(t) - 1, {dims} particles, t = {t}"),
+            run.radius_error,
+        ),
+        Figure::report(
+            format!("{label}, {mode}: peak density / strong-shock value"),
+            run.peak,
+            "smoothed over ~2h",
+        ),
+        SEDOV_ENERGY.figure(
+            format!("{label}, {mode}: |energy relative change|"),
+            run.energy,
+        ),
+        Figure::report(
+            format!("{label}, {mode}: steps (big steps with block timesteps)"),
+            run.steps as f64,
+            "leapfrog steps to t_end",
+        ),
+    ]
+}
+
+/// The block-timestep run against the global one: its own figures and
+/// the ratio of particle-force evaluations.
+fn block_figures(
+    label: &str,
+    dims: &str,
+    t: f64,
+    global: &SedovRun,
+    block: &SedovRun,
+) -> Vec<Figure> {
+    let mut f = sedov_figures(label, dims, t, block, "block timesteps");
+    f.push(Figure::report(
+        format!("{label}: particle-force evaluations, block / global timesteps"),
+        block.force_evaluations as f64 / global.force_evaluations.max(1) as f64,
+        "counted by the pipeline; the saving block timesteps buy",
+    ));
+    f
+}
+
+fn sedov_plot(file: &str, title: &str, runs: &[(&str, &SedovRun)]) -> Plot {
+    let mut curves: Vec<Curve> = runs
+        .iter()
+        .map(|(label, run)| {
+            Curve::new(
+                label,
+                run.profile.iter().map(|p| p.0).collect(),
+                run.profile.iter().map(|p| p.1).collect(),
+                Style::Markers,
+            )
+        })
+        .collect();
+    let exact = &runs[0].1.exact;
+    curves.push(Curve::new(
+        "Sedov (1959)",
+        exact.iter().map(|p| p.0).collect(),
+        exact.iter().map(|p| p.1).collect(),
+        Style::Line,
+    ));
+    Plot {
+        file: file.into(),
+        title: title.into(),
+        x_label: "r".into(),
+        panels: vec![Panel::new("mean density in radial bins", curves)],
+        caption: "Binned SPH density against the similarity solution of hydrokit-exact.".into(),
+    }
+}
+
+fn sedov_2d(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
     // At 64² the smoothed peak (about 3) stays below the mid-jump level 3.5
     // that locates the shock, so the quick run uses 128² as well.
     let n = match mode {
         Mode::Quick => 128,
         Mode::Full => 256,
     };
-    let sc = scene("sedov", &[format!("initial.resolution={n}")])?;
-    let mut e0 = None;
-    let sim = drive(&sc, |s| {
-        e0.get_or_insert(s.conserved().energy);
-    })?;
-    let initial = build(&sc).map_err(|e| e.to_string())?.conserved().energy;
-    let cols = sim.columns();
-    let (x, y, rho) = (column(&cols, "x"), column(&cols, "y"), column(&cols, "rho"));
-    let r: Vec<f64> = x.iter().zip(y).map(|(a, b)| a.hypot(*b)).collect();
-    let gamma = sc.physics.gamma;
-    let mid = 0.5 * (1.0 + (gamma + 1.0) / (gamma - 1.0));
-    let spacing = 1.0 / n as f64;
-    let (r_shock, peak) = shock_radius(&r, rho, 0.5 * spacing, 0.5, mid).ok_or("no shock found")?;
-    let r_exact = Sedov::new(2, gamma, 1.0, 1.0)
-        .and_then(|s| s.shock_radius(sc.t_end))
-        .map_err(|e| e.to_string())?;
-    Ok(vec![
-        Figure {
-            name: format!("R_shock / R(t) - 1, {n}^2 particles, t = {}", sc.t_end),
-            value: r_shock / r_exact - 1.0,
-            threshold: Threshold::Within {
-                expected: 0.0,
-                tol: 0.02,
-            },
-            basis: "issue: SPH within 2%; Sedov (1959) via hydrokit-exact",
-        },
-        Figure {
-            name: "peak density / strong-shock value 6".into(),
-            value: peak / 6.0,
-            threshold: Threshold::Report,
-            basis: "smoothed over ~2h",
-        },
-        Figure {
-            name: "|energy relative change|, global leapfrog".into(),
-            value: ((sim.conserved().energy - initial) / initial).abs(),
-            threshold: Threshold::AtMost(1e-3),
-            basis: "issue: leapfrog with viscous heating to 1e-3",
-        },
-    ])
+    let global = sedov_run("sedov", n, false, false)?;
+    extras.plots.push(sedov_plot(
+        "sph-sedov-2d-profile.svg",
+        &format!("Sedov blast with SPH, 2-D, {n}^2 particles, t = 0.05"),
+        &[("global timesteps", &global)],
+    ));
+    Ok(sedov_figures(
+        "2-D",
+        &format!("{n}^2"),
+        0.05,
+        &global,
+        "global timesteps",
+    ))
 }
 
-fn gresho(mode: Mode) -> Result<Vec<Figure>, String> {
+/// Block timesteps on the Sedov blasts (full run only: two runs each).
+fn sedov_block(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
+    let mut figures = Vec::new();
+    for (label, name, n, t, half_peak) in [
+        ("2-D", "sedov", 128, 0.05, false),
+        ("3-D", "sedov-3d", 32, 0.03, true),
+    ] {
+        let dims = format!("{n}^{}", &label[..1]);
+        let global = sedov_run(name, n, false, half_peak)?;
+        let block = sedov_run(name, n, true, half_peak)?;
+        extras.plots.push(sedov_plot(
+            &format!("sph-sedov-block-{}.svg", &label[..1]),
+            &format!("Sedov blast with SPH, {label}, {dims} particles, t = {t}"),
+            &[("global timesteps", &global), ("block timesteps", &block)],
+        ));
+        figures.extend(block_figures(label, &dims, t, &global, &block));
+    }
+    Ok(figures)
+}
+
+fn sedov_3d(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
+    let n = 48;
+    let global = sedov_run("sedov-3d", n, false, true)?;
+    extras.plots.push(sedov_plot(
+        "sph-sedov-3d-profile.svg",
+        &format!("Sedov blast with SPH, 3-D, {n}^3 particles, t = 0.03"),
+        &[("global timesteps", &global)],
+    ));
+    Ok(sedov_figures(
+        "3-D",
+        &format!("{n}^3"),
+        0.03,
+        &global,
+        "global timesteps",
+    ))
+}
+
+fn gresho(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
     let ns: [usize; 2] = match mode {
         Mode::Quick => [24, 48],
         Mode::Full => [32, 64],
@@ -274,25 +534,22 @@ fn gresho(mode: Mode) -> Result<Vec<Figure>, String> {
             )?;
             let sim = drive(&sc, |_| {})?;
             let l1 = sim.compare().first().map(|c| c.l1).ok_or("no comparison")?;
-            figures.push(Figure {
-                name: format!("{switch}: L1 v_phi at t = 1, {n}^2"),
-                value: l1,
-                threshold: Threshold::Report,
-                basis: "Gresho & Chan (1990) steady vortex",
-            });
+            figures.push(Figure::report(
+                format!("{switch}: L1 v_phi at t = 1, {n}^2"),
+                l1,
+                "Gresho & Chan (1990) steady vortex",
+            ));
             finest[k] = l1;
         }
     }
-    figures.push(Figure {
-        name: format!("L1 v_phi with / without the Balsara switch, {}^2", ns[1]),
-        value: finest[0] / finest[1],
-        threshold: Threshold::AtMost(1.0),
-        basis: "issue: the switch must lower the shear-flow error (Balsara 1995)",
-    });
+    figures.push(BALSARA.figure(
+        format!("L1 v_phi with / without the Balsara switch, {}^2", ns[1]),
+        finest[0] / finest[1],
+    ));
     Ok(figures)
 }
 
-fn noh(mode: Mode) -> Result<Vec<Figure>, String> {
+fn noh(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
     let n = match mode {
         Mode::Quick => 48,
         Mode::Full => 96,
@@ -312,58 +569,52 @@ fn noh(mode: Mode) -> Result<Vec<Figure>, String> {
         .collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     Ok(vec![
-        Figure {
-            name: format!("post-shock density, 0.05 < r < 0.15, {n}^2, t = 0.6"),
-            value: mean(&band),
-            threshold: Threshold::Report,
-            basis: "exact 16 for gamma = 5/3 in 2-D (Noh 1987)",
-        },
-        Figure {
-            name: "wall-heating dip: mean density r < 0.05 / 16".into(),
-            value: mean(&centre) / 16.0,
-            threshold: Threshold::Report,
-            basis: "excess entropy at the centre (Noh 1987)",
-        },
+        Figure::report(
+            format!("post-shock density, 0.05 < r < 0.15, {n}^2, t = 0.6"),
+            mean(&band),
+            "exact 16 for gamma = 5/3 in 2-D (Noh 1987)",
+        ),
+        Figure::report(
+            "wall-heating dip: mean density r < 0.05 / 16",
+            mean(&centre) / 16.0,
+            "excess entropy at the centre (Noh 1987)",
+        ),
     ])
 }
 
-fn kelvin_helmholtz(mode: Mode) -> Result<Vec<Figure>, String> {
-    let n = match mode {
-        Mode::Quick => 32,
-        Mode::Full => 64,
-    };
-    let sc = scene(
-        "kelvin-helmholtz",
-        &[format!("initial.resolution={n}"), "t_end=0.5".into()],
-    )?;
-    // McNally et al. (2012) eqs. 10–13: the v_y mode amplitude.
+/// McNally et al. (2012) eqs. 10–13: the amplitude of the v_y mode
+/// sin(4πx) near the two interfaces, volume-weighted (SPH: m/ρ; cells:
+/// equal volumes).
+fn kh_amplitude(cols: &[(String, Vec<f64>)]) -> f64 {
     let tau = std::f64::consts::TAU;
-    let mut series: Vec<(f64, f64)> = Vec::new();
-    drive(&sc, |s| {
-        let cols = s.columns();
-        let (x, y, vy, m) = (
-            column(&cols, "x"),
-            column(&cols, "y"),
-            column(&cols, "vy"),
-            column(&cols, "m"),
-        );
-        let (mut sn, mut cs, mut d) = (0.0, 0.0, 0.0);
-        for i in 0..x.len() {
-            let w = if y[i] < 0.5 {
+    let (x, y, vy, m, rho) = (
+        column(cols, "x"),
+        column(cols, "y"),
+        column(cols, "vy"),
+        column(cols, "m"),
+        column(cols, "rho"),
+    );
+    let (mut sn, mut cs, mut d) = (0.0, 0.0, 0.0);
+    for i in 0..x.len() {
+        let vol = if m.is_empty() { 1.0 } else { m[i] / rho[i] };
+        let w = vol
+            * if y[i] < 0.5 {
                 (-2.0 * tau * (y[i] - 0.25).abs()).exp()
             } else {
                 (-2.0 * tau * (0.75 - y[i]).abs()).exp()
             };
-            sn += m[i] * vy[i] * (2.0 * tau * x[i]).sin() * w;
-            cs += m[i] * vy[i] * (2.0 * tau * x[i]).cos() * w;
-            d += m[i] * w;
-        }
-        series.push((s.time(), 2.0 * (sn * sn + cs * cs).sqrt() / d));
-    })?;
-    // Exponential fit over the linear phase t in [0.1, 0.4].
+        sn += vy[i] * (2.0 * tau * x[i]).sin() * w;
+        cs += vy[i] * (2.0 * tau * x[i]).cos() * w;
+        d += w;
+    }
+    2.0 * (sn * sn + cs * cs).sqrt() / d
+}
+
+/// Least-squares exponential rate of `series` over `t0 ≤ t ≤ t1`.
+fn growth_rate(series: &[(f64, f64)], t0: f64, t1: f64) -> f64 {
     let pts: Vec<(f64, f64)> = series
         .iter()
-        .filter(|(t, _)| (0.1..=0.4).contains(t))
+        .filter(|(t, _)| (t0..=t1).contains(t))
         .map(|&(t, a)| (t, a.ln()))
         .collect();
     let m = pts.len() as f64;
@@ -371,27 +622,88 @@ fn kelvin_helmholtz(mode: Mode) -> Result<Vec<Figure>, String> {
         pts.iter().map(|p| p.0).sum::<f64>() / m,
         pts.iter().map(|p| p.1).sum::<f64>() / m,
     );
-    let rate = pts.iter().map(|p| (p.0 - mt) * (p.1 - ma)).sum::<f64>()
-        / pts.iter().map(|p| (p.0 - mt).powi(2)).sum::<f64>();
-    let (r1, r2): (f64, f64) = (1.0, 2.0);
-    let sharp = 2.0 * tau * 1.0 * (r1 * r2).sqrt() / (r1 + r2);
-    Ok(vec![
-        Figure {
-            name: format!("growth rate of the v_y mode, t = 0.1..0.4, {n}^2"),
-            value: rate,
-            threshold: Threshold::Report,
-            basis: "linear phase, McNally et al. (2012) amplitude",
-        },
-        Figure {
-            name: "sharp-interface rate k dU sqrt(r1 r2)/(r1 + r2)".into(),
-            value: sharp,
-            threshold: Threshold::Report,
-            basis: "Chandrasekhar (1961); smoothing lowers the true rate",
-        },
-    ])
+    pts.iter().map(|p| (p.0 - mt) * (p.1 - ma)).sum::<f64>()
+        / pts.iter().map(|p| (p.0 - mt).powi(2)).sum::<f64>()
 }
 
-fn isentropic(_mode: Mode) -> Result<Vec<Figure>, String> {
+fn kelvin_helmholtz(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
+    let (n_sph, n_mesh, t_end): (usize, usize, f64) = match mode {
+        Mode::Quick => (32, 64, 1.2),
+        Mode::Full => (64, 128, 1.5),
+    };
+    let conduction = "{ law = { name = \"monaghan\", beta = 2.0 }, switch = { name = \"balsara\", alpha = 1.0 }, conductivity = 1.0 }";
+    let runs = [
+        (
+            format!("SPH entropy, no conduction, {n_sph}^2"),
+            "kelvin-helmholtz",
+            vec![format!("initial.resolution={n_sph}")],
+        ),
+        (
+            format!("SPH energy + Price conduction, {n_sph}^2"),
+            "kelvin-helmholtz",
+            vec![
+                format!("initial.resolution={n_sph}"),
+                "physics.formulation=\"energy\"".into(),
+                format!("physics.viscosity={conduction}"),
+            ],
+        ),
+        (
+            format!("mesh HLLC PLM-MC, {n_mesh}^2"),
+            "kelvin-helmholtz-mesh",
+            vec![format!("initial.resolution={n_mesh}")],
+        ),
+    ];
+    // The linear phase of the mesh run: after the seed's initial
+    // adjustment (amplitude dips until t ≈ 0.4) and before saturation.
+    let (t0, t1) = (0.5, t_end.min(1.2));
+    let mut figures = Vec::new();
+    let mut curves = Vec::new();
+    for (label, name, mut sets) in runs {
+        sets.push(format!("t_end={t_end}"));
+        let sc = scene(name, &sets)?;
+        let mut series: Vec<(f64, f64)> = Vec::new();
+        let mut every = 0usize;
+        drive(&sc, |s| {
+            every += 1;
+            if every.is_multiple_of(4) {
+                series.push((s.time(), kh_amplitude(&s.columns())));
+            }
+        })?;
+        figures.push(Figure::report(
+            format!("{label}: growth rate of the v_y mode, t = {t0}..{t1}"),
+            growth_rate(&series, t0, t1),
+            "linear phase, McNally et al. (2012) amplitude",
+        ));
+        figures.push(Figure::report(
+            format!("{label}: amplitude at t = {t_end} / initial 0.01"),
+            series.last().map(|s| s.1).unwrap_or(f64::NAN) / 0.01,
+            "growth over the run (McNally et al. 2012 seed 0.01)",
+        ));
+        curves.push(Curve::new(
+            &label,
+            series.iter().map(|s| s.0).collect(),
+            series.iter().map(|s| s.1).collect(),
+            Style::Line,
+        ));
+    }
+    let (r1, r2): (f64, f64) = (1.0, 2.0);
+    let k = 2.0 * std::f64::consts::TAU;
+    figures.push(Figure::report(
+        "sharp-interface rate k dU sqrt(r1 r2)/(r1 + r2)",
+        k * (r1 * r2).sqrt() / (r1 + r2),
+        "Chandrasekhar (1961); the smoothed interface grows slower",
+    ));
+    extras.plots.push(Plot {
+        file: "sph-kelvin-helmholtz-growth.svg".into(),
+        title: "Kelvin-Helmholtz: amplitude of the seeded v_y mode".into(),
+        x_label: "t".into(),
+        panels: vec![Panel::new("mode amplitude", curves).with_scales(Scale::Linear, Scale::Log)],
+        caption: "McNally et al. (2012) set-up (density contrast 2, shear 1, seed 0.01).".into(),
+    });
+    Ok(figures)
+}
+
+fn isentropic(_mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
     // Entropy A = P/ρ^γ: exactly constant in the entropy formulation; in
     // the energy formulation its drift is the leapfrog's O(Δt²) error.
     let drift = |formulation: &str, cfl: f64| -> Result<(f64, Vec<f64>), String> {
@@ -431,86 +743,226 @@ fn isentropic(_mode: Mode) -> Result<Vec<Figure>, String> {
         .map(|(a, b)| (a - b).abs())
         .sum::<f64>()
         / rho_entropy.len() as f64;
+    // Leapfrog is second order, so the drift's order should approach 2;
+    // measured about 1 with the h–ρ tolerance 1e-4 (its floor contaminates
+    // the drift) and 1.4–2.6 at 1e-8: reported until that is understood.
+    let order = "expected 2 (leapfrog); not yet asymptotic, see the issue 10 note";
     Ok(vec![
-        Figure {
-            name: "entropy formulation: max |dA/A| at t = 0.5".into(),
-            value: d_entropy,
-            threshold: Threshold::AtMost(1e-14),
-            basis: "A is not integrated without dissipation (round-off)",
-        },
-        Figure {
-            name: "energy formulation: max |dA/A| at CFL 0.3".into(),
-            value: d1,
-            threshold: Threshold::Report,
-            basis: "time-integration error only",
-        },
-        // Leapfrog is second order, so this should approach 2; measured
-        // about 1 with the h–ρ tolerance 1e-4 (its floor contaminates the
-        // drift) and 1.4–2.6 at 1e-8: reported until that is understood.
-        Figure {
-            name: "energy formulation: order of the entropy drift (CFL 0.3 vs 0.15)".into(),
-            value: (d1 / d2).log2(),
-            threshold: Threshold::Report,
-            basis: "expected 2 (leapfrog); not yet asymptotic, see issue 10 note",
-        },
-        Figure {
-            name: "energy formulation: order of the entropy drift (CFL 0.15 vs 0.075)".into(),
-            value: (d2 / d3).log2(),
-            threshold: Threshold::Report,
-            basis: "expected 2 (leapfrog); not yet asymptotic, see issue 10 note",
-        },
-        Figure {
-            name: "mean |rho_entropy - rho_energy| at t = 0.5".into(),
-            value: diff,
-            threshold: Threshold::Report,
-            basis: "formulations agree to the integrator's error",
-        },
+        ENTROPY_EXACT.figure("entropy formulation: max |dA/A| at t = 0.5", d_entropy),
+        Figure::report(
+            "energy formulation: max |dA/A| at CFL 0.3",
+            d1,
+            "time-integration error only",
+        ),
+        Figure::report(
+            "energy formulation: order of the entropy drift (CFL 0.3 vs 0.15)",
+            (d1 / d2).log2(),
+            order,
+        ),
+        Figure::report(
+            "energy formulation: order of the entropy drift (CFL 0.15 vs 0.075)",
+            (d2 / d3).log2(),
+            order,
+        ),
+        Figure::report(
+            "mean |rho_entropy - rho_energy| at t = 0.5",
+            diff,
+            "formulations agree to the integrator's error",
+        ),
     ])
 }
 
-fn stability(_mode: Mode) -> Result<Vec<Figure>, String> {
+/// How a run at a given Courant number ended.
+enum Outcome {
+    /// Completed with the energy conserved to 1e-2.
+    Stable,
+    /// Stopped with an error, or drifted: unstable but clean.
+    Unstable,
+    /// Panicked or left a non-finite value in its state.
+    Unclean,
+}
+
+fn stability(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
     // The isentropic wave for 400 steps: stable if it completes with the
     // energy conserved to 1e-2.
-    let stable = |cfl: f64| -> bool {
-        let Ok(sc) = scene(
-            "isentropic-compression",
-            &[
+    let probe = |cfl: f64, block: bool| -> Outcome {
+        let run = || -> Outcome {
+            let mut sets = vec![
                 format!("numerics.cfl={cfl}"),
                 "numerics.max_steps=400".into(),
                 "t_end=100".into(),
-            ],
-        ) else {
-            return false;
+            ];
+            if block {
+                sets.push("numerics.block_timesteps=true".into());
+            }
+            let Ok(sc) = scene("isentropic-compression", &sets) else {
+                return Outcome::Unstable;
+            };
+            let Ok(mut sim) = build(&sc) else {
+                return Outcome::Unstable;
+            };
+            let finite = |s: &dyn Simulation| {
+                s.columns()
+                    .iter()
+                    .all(|(_, c)| c.iter().all(|v| v.is_finite()))
+            };
+            let e0 = sim.conserved().energy;
+            for _ in 0..400 {
+                let step = sim.dt().and_then(|dt| sim.step(dt));
+                if step.is_err() {
+                    // A failed step keeps the last good state.
+                    return if finite(sim.as_ref()) {
+                        Outcome::Unstable
+                    } else {
+                        Outcome::Unclean
+                    };
+                }
+            }
+            let e1 = sim.conserved().energy;
+            if !finite(sim.as_ref()) || !e1.is_finite() {
+                Outcome::Unclean
+            } else if ((e1 - e0) / e0).abs() < 1e-2 {
+                Outcome::Stable
+            } else {
+                Outcome::Unstable
+            }
         };
-        let Ok(mut sim) = build(&sc) else {
-            return false;
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)).unwrap_or(Outcome::Unclean)
+    };
+    let mut figures = Vec::new();
+    let (mut unstable, mut unclean) = (0usize, 0usize);
+    let mut curves = Vec::new();
+    for (label, block) in [("global timesteps", false), ("block timesteps", true)] {
+        let (mut lo, mut hi) = (0.05, 4.0);
+        let mut probed = Vec::new();
+        let mut judge = |c: f64| match probe(c, block) {
+            Outcome::Stable => {
+                probed.push((c, 1.0));
+                true
+            }
+            Outcome::Unstable => {
+                unstable += 1;
+                probed.push((c, 0.0));
+                false
+            }
+            Outcome::Unclean => {
+                unstable += 1;
+                unclean += 1;
+                probed.push((c, 0.0));
+                false
+            }
         };
-        let e0 = sim.conserved().energy;
-        for _ in 0..400 {
-            let Ok(dt) = sim.dt() else { return false };
-            if sim.step(dt).is_err() {
-                return false;
+        if !judge(lo) {
+            return Err(format!("leapfrog ({label}) unstable at CFL 0.05"));
+        }
+        while hi - lo > 0.01 {
+            let mid = 0.5 * (lo + hi);
+            if judge(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
             }
         }
-        let e1 = sim.conserved().energy;
-        e1.is_finite() && ((e1 - e0) / e0).abs() < 1e-2
-    };
-    let (mut lo, mut hi) = (0.05, 4.0);
-    if !stable(lo) {
-        return Err("leapfrog unstable at CFL 0.05".into());
+        figures.push(LEAPFROG_CFL.figure(
+            format!("leapfrog, {label}: largest stable C h/v_sig (isentropic wave, 400 steps)"),
+            lo,
+        ));
+        probed.sort_by(|a, b| a.0.total_cmp(&b.0));
+        curves.push(Curve::new(
+            label,
+            probed.iter().map(|p| p.0).collect(),
+            probed.iter().map(|p| p.1).collect(),
+            Style::LineMarkers,
+        ));
     }
-    while hi - lo > 0.01 {
-        let mid = 0.5 * (lo + hi);
-        if stable(mid) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
+    figures.push(Figure::report(
+        "unstable runs met in the bisections",
+        unstable as f64,
+        "global and block timesteps",
+    ));
+    figures.push(CLEAN_STOP.figure(
+        "of which panicked or left a non-finite state",
+        unclean as f64,
+    ));
+    extras.plots.push(Plot {
+        file: "sph-stability-limit-bisection.svg".into(),
+        title: "SPH leapfrog: stable (1) or not (0) against the Courant number".into(),
+        x_label: "C = dt v_sig / h".into(),
+        panels: vec![Panel::new("stable", curves)],
+        caption: "Every Courant number probed by the bisection; 400 steps of the isentropic wave."
+            .into(),
+    });
+    Ok(figures)
+}
+
+fn conservation(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
+    let scenes: Vec<(&str, Vec<String>)> = vec![
+        ("sod", vec!["initial.resolution=400".into()]),
+        ("sedov", vec!["initial.resolution=64".into()]),
+        (
+            "sedov-3d",
+            vec![format!(
+                "initial.resolution={}",
+                if mode == Mode::Quick { 16 } else { 24 }
+            )],
+        ),
+        ("noh", vec!["initial.resolution=48".into()]),
+        ("gresho", vec!["initial.resolution=24".into()]),
+        (
+            "kelvin-helmholtz",
+            vec!["initial.resolution=32".into(), "t_end=0.5".into()],
+        ),
+        ("isentropic-compression", vec![]),
+    ];
+    let mut figures = Vec::new();
+    for (name, sets) in scenes {
+        let sc = scene(name, &sets)?;
+        let first = build(&sc).map_err(|e| e.to_string())?;
+        let c0 = first.conserved();
+        let scale0 = momentum_scale(first.as_ref());
+        let sim = drive(&sc, |_| {})?;
+        let c1 = sim.conserved();
+        let scale = scale0
+            .max(momentum_scale(sim.as_ref()))
+            .max(f64::MIN_POSITIVE);
+        let dp = c0
+            .momentum
+            .iter()
+            .zip(&c1.momentum)
+            .map(|(a, b)| (b - a).abs())
+            .fold(0.0, f64::max);
+        let label = format!(
+            "{name} ({}, t = {})",
+            sets.join(" ").replace("initial.", ""),
+            sc.t_end
+        );
+        figures.push(MASS.figure(
+            format!("{label}: |mass relative change|"),
+            ((c1.mass - c0.mass) / c0.mass).abs(),
+        ));
+        figures.push(MOMENTUM.figure(
+            format!("{label}: max |momentum change| / sum m|v|"),
+            dp / scale,
+        ));
+        figures.push(Figure::report(
+            format!("{label}: |energy relative change|"),
+            ((c1.energy - c0.energy) / c0.energy).abs(),
+            "leapfrog time error; viscous heating balances the kinetic loss",
+        ));
     }
-    Ok(vec![Figure {
-        name: "leapfrog: largest stable C h/v_sig (isentropic wave, 400 steps)".into(),
-        value: lo,
-        threshold: Threshold::AtLeast(0.3),
-        basis: "the default CFL 0.3 must be stable; theory ~1 (Courant)",
-    }])
+    Ok(figures)
+}
+
+/// Σ m|v| of a state: the scale of its momentum round-off.
+fn momentum_scale(s: &dyn Simulation) -> f64 {
+    let cols = s.columns();
+    let m = column(&cols, "m");
+    let vs: Vec<&[f64]> = ["vx", "vy", "vz"]
+        .iter()
+        .map(|k| column(&cols, k))
+        .filter(|c| !c.is_empty())
+        .collect();
+    (0..m.len())
+        .map(|i| m[i] * vs.iter().map(|c| c[i] * c[i]).sum::<f64>().sqrt())
+        .sum()
 }
