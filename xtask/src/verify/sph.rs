@@ -65,7 +65,7 @@ const SOD_SLOPE: Tol = Tol::new(
     "discontinuities bound L1 rates to h^0.5..h^1",
 );
 const SEDOV_RADIUS: Tol = Tol::new(
-    "R_shock / R(t) - 1",
+    "R_shock / R(t) - 1 (Lagrangian radius from the mass displacement)",
     Threshold::Within {
         expected: 0.0,
         tol: 0.02,
@@ -315,6 +315,7 @@ fn crossing(prof: &[(f64, f64)], level: f64) -> Option<f64> {
 /// evaluations, the radial profile and the exact one).
 struct SedovRun {
     radius_error: f64,
+    crossing_error: f64,
     peak: f64,
     energy: f64,
     steps: u64,
@@ -329,17 +330,23 @@ fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<Sedov
         sets.push("numerics.block_timesteps=true".into());
     }
     let sc = scene(name, &sets)?;
-    let initial = build(&sc).map_err(|e| e.to_string())?.conserved().energy;
+    let start = build(&sc).map_err(|e| e.to_string())?;
+    let initial = start.conserved().energy;
+    let radii = |cols: &[(String, Vec<f64>)]| -> Vec<f64> {
+        let (x, y, z) = (column(cols, "x"), column(cols, "y"), column(cols, "z"));
+        (0..x.len())
+            .map(|i| {
+                let zz = z.get(i).copied().unwrap_or(0.0);
+                (x[i] * x[i] + y[i] * y[i] + zz * zz).sqrt()
+            })
+            .collect()
+    };
+    let r0 = radii(&start.columns());
+    drop(start);
     let sim = drive(&sc, |_| {})?;
     let cols = sim.columns();
-    let (x, y, rho) = (column(&cols, "x"), column(&cols, "y"), column(&cols, "rho"));
-    let z = column(&cols, "z");
-    let r: Vec<f64> = (0..x.len())
-        .map(|i| {
-            let zz = z.get(i).copied().unwrap_or(0.0);
-            (x[i] * x[i] + y[i] * y[i] + zz * zz).sqrt()
-        })
-        .collect();
+    let (m, rho) = (column(&cols, "m"), column(&cols, "rho"));
+    let r = radii(&cols);
     let gamma = sc.physics.gamma;
     let spacing = 1.0 / n as f64;
     let prof = radial_profile(&r, rho, 0.5 * spacing, 0.5);
@@ -357,6 +364,26 @@ fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<Sedov
     let dim = sc.dimension;
     let sedov = Sedov::new(dim, gamma, 1.0, 1.0).map_err(|e| e.to_string())?;
     let r_exact = sedov.shock_radius(sc.t_end).map_err(|e| e.to_string())?;
+    // The Lagrangian radius: the mass-weighted outward displacement
+    // Σ m_i (r_i − r_i(0)) = ∫(ρ − ρ0) r dV, which for the similarity
+    // solution is c ρ0 R^(d+1) with c from the exact profile. Particles
+    // are mass elements, so the sum involves no kernel smoothing; a
+    // density-crossing estimate is biased by the ~2h smoothing of the
+    // front (reported beside it).
+    let moved: f64 = (0..m.len()).map(|i| m[i] * (r[i] - r0[i])).sum();
+    let surface = if dim == 2 {
+        std::f64::consts::TAU
+    } else {
+        2.0 * std::f64::consts::TAU
+    };
+    let k = 20_000;
+    let mut exact_moved = 0.0;
+    for j in 0..k {
+        let rr = (j as f64 + 0.5) / k as f64 * r_exact;
+        let ex = sedov.profile(rr, sc.t_end).map_err(|e| e.to_string())?.rho;
+        exact_moved += (ex - 1.0) * rr * surface * rr.powi(dim as i32 - 1) * r_exact / k as f64;
+    }
+    let r_lagrangian = r_exact * (moved / exact_moved).powf(1.0 / (dim as f64 + 1.0));
     let exact = (0..=2000)
         .map(|k| {
             let rr = 0.5 * k as f64 / 2000.0;
@@ -378,7 +405,8 @@ fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<Sedov
             .unwrap_or(0)
     };
     Ok(SedovRun {
-        radius_error: r_shock / r_exact - 1.0,
+        radius_error: r_lagrangian / r_exact - 1.0,
+        crossing_error: r_shock / r_exact - 1.0,
         peak: peak / ((gamma + 1.0) / (gamma - 1.0)),
         energy: ((sim.conserved().energy - initial) / initial).abs(),
         steps: sim.steps(),
@@ -391,8 +419,15 @@ fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<Sedov
 fn sedov_figures(label: &str, dims: &str, t: f64, run: &SedovRun, mode: &str) -> Vec<Figure> {
     vec![
         SEDOV_RADIUS.figure(
-            format!("{label}, {mode}: R_shock / R(t) - 1, {dims} particles, t = {t}"),
+            format!(
+                "{label}, {mode}: R_shock / R(t) - 1, Lagrangian radius, {dims} particles, t = {t}"
+            ),
             run.radius_error,
+        ),
+        Figure::report(
+            format!("{label}, {mode}: R_shock / R(t) - 1, density crossing"),
+            run.crossing_error,
+            "mid-jump (2-D) / half-peak (3-D) crossing of the binned density; ~h smoothing bias",
         ),
         Figure::report(
             format!("{label}, {mode}: peak density / strong-shock value"),
