@@ -961,6 +961,31 @@ impl<const D: usize> NeighbourGrid<D> {
 
     /// Symmetric query over every particle in parallel, as
     /// [`NeighbourGrid::par_gather`] with |r_ij| < max(r_i, r_j).
+    ///
+    /// The pair relation is symmetric even with unequal radii, which is
+    /// what an SPH force loop summing both sides of a pair needs:
+    ///
+    /// ```
+    /// use hydrokit_grid::{NeighbourGrid, SimBox};
+    /// use nalgebra::Vector1;
+    ///
+    /// let simbox = SimBox::<1>::open();
+    /// let x: Vec<Vector1<f64>> = (0..50).map(|k| Vector1::new(0.1 * k as f64)).collect();
+    /// // Radii from 0.05 (no other particle in reach) up to 0.3.
+    /// let r: Vec<f64> = (0..50).map(|k| if k % 2 == 0 { 0.05 } else { 0.3 }).collect();
+    /// let grid = NeighbourGrid::build(&simbox, &x, &r, 0.0)?;
+    /// let mut lists = vec![Vec::new(); x.len()];
+    /// grid.par_symmetric(&x, &r, &mut lists, |i, list, j, _dx, _r| {
+    ///     if j != i {
+    ///         list.push(j)
+    ///     }
+    /// })?;
+    /// for (i, list) in lists.iter().enumerate() {
+    ///     assert!(list.iter().all(|&j| lists[j].contains(&i)));
+    /// }
+    /// assert_eq!(lists[0], vec![1]); // reached by particle 1's radius only
+    /// # Ok::<(), hydrokit_grid::GridError>(())
+    /// ```
     pub fn par_symmetric<T, F>(
         &self,
         positions: &[SVector<f64, D>],

@@ -126,6 +126,28 @@ impl<const D: usize> GridCache<D> {
     /// one while (largest displacement since its build) + (largest radius
     /// growth) ≤ skin, otherwise a new one. Queries on the returned grid
     /// take the caller's current positions and radii.
+    ///
+    /// ```
+    /// use hydrokit_grid::{GridCache, SimBox};
+    /// use nalgebra::Vector2;
+    ///
+    /// let simbox = SimBox::<2>::periodic([0.0; 2], [1.0; 2])?;
+    /// let mut x: Vec<Vector2<f64>> = (0..100)
+    ///     .map(|k| Vector2::new((k % 10) as f64 + 0.5, (k / 10) as f64 + 0.5) / 10.0)
+    ///     .collect();
+    /// let r = vec![0.12; x.len()];
+    /// let mut cache = GridCache::new(0.02)?;
+    /// for _ in 0..10 {
+    ///     let grid = cache.get(&simbox, &x, &r)?;
+    ///     let mut n = 0;
+    ///     grid.gather_one(&x, &r, 0, |_, _, _| n += 1)?;
+    ///     assert_eq!(n, 5); // itself and 4 lattice neighbours, exact every time
+    ///     x.iter_mut().for_each(|xi| xi.x += 0.003); // drift inside the box
+    /// }
+    /// // Drifts of 0.003 use up the skin of 0.02 after six moves.
+    /// assert_eq!((cache.builds(), cache.reuses()), (2, 8));
+    /// # Ok::<(), hydrokit_grid::GridError>(())
+    /// ```
     pub fn get(
         &mut self,
         simbox: &SimBox<D>,

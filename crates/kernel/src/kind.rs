@@ -101,6 +101,20 @@ impl KernelKind {
 
     /// W, ∂W/∂r and ∂W/∂h at separation `r` ≥ 0 and smoothing length `h` > 0
     /// in `dim` dimensions, with every argument checked.
+    ///
+    /// ```
+    /// use hydrokit_kernel::KernelKind;
+    ///
+    /// let kind: KernelKind = "m4".parse()?;
+    /// // M4 in 3-D: W(0, h) = σ_3 f(0) h^-3 = 1/(π h³).
+    /// let v = kind.evaluate(3, 0.0, 0.5)?;
+    /// assert!((v.w - 8.0 / std::f64::consts::PI).abs() < 1e-13);
+    /// // Bad input is an error naming the argument and its value.
+    /// let e = kind.evaluate(3, 0.1, -2.0).unwrap_err();
+    /// assert_eq!(e.to_string(), "invalid h = -2: must be finite and > 0");
+    /// assert!(kind.evaluate(4, 0.1, 1.0).is_err());
+    /// # Ok::<(), hydrokit_kernel::KernelError>(())
+    /// ```
     pub fn evaluate(self, dim: usize, r: f64, h: f64) -> Result<KernelValue, KernelError> {
         let r = non_negative("r", r)?;
         let h = positive("h", h)?;

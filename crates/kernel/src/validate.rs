@@ -3,6 +3,40 @@
 //!
 //! Each function returns a figure (an error), not a verdict: the tests and
 //! `cargo xtask verify` put the thresholds beside it.
+//!
+//! A user's own kernel, Lucy's (1977) quartic f(q) = (1 + 3q)(1 − q)³ on
+//! q < 1, with σ_d = 5/4, 5/π, 105/(16π) and ∫ r² W dV = 2/21, 5/28, 1/4
+//! h² in 1, 2, 3 D, checked like the built-in ones:
+//!
+//! ```
+//! use hydrokit_kernel::{dim_index, validate, Kernel};
+//! use std::f64::consts::PI;
+//!
+//! #[derive(Debug, Clone, Copy, Default)]
+//! struct Lucy;
+//!
+//! impl<const D: usize> Kernel<D> for Lucy {
+//!     const NAME: &'static str = "lucy";
+//!     const SUPPORT: f64 = 1.0;
+//!     const DEFAULT_ETA: f64 = 0.6;
+//!     const KNOTS: &'static [f64] = &[1.0];
+//!     const SIGMA: f64 = [5.0 / 4.0, 5.0 / PI, 105.0 / (16.0 * PI)][dim_index(D)];
+//!     const SECOND_MOMENT: f64 = [2.0 / 21.0, 5.0 / 28.0, 0.25][dim_index(D)];
+//!     fn shape(q: f64) -> f64 {
+//!         let t = (1.0 - q).max(0.0);
+//!         (1.0 + 3.0 * q) * t * t * t
+//!     }
+//!     fn shape_deriv(q: f64) -> f64 {
+//!         let t = (1.0 - q).max(0.0);
+//!         -12.0 * q * t * t
+//!     }
+//! }
+//!
+//! assert!(validate::normalisation_error::<_, 3>(&Lucy) < 1e-14);
+//! assert!(validate::second_moment_error::<_, 2>(&Lucy) < 1e-14);
+//! let d = validate::derivative_errors::<_, 3>(&Lucy, 1.0, 200);
+//! assert!(d.dw_dr < 1e-6 && d.dw_dh < 1e-6);
+//! ```
 
 use crate::quadrature::radial_moment;
 use crate::Kernel;

@@ -95,6 +95,35 @@ struct Solved {
 /// tolerance within `max_iterations` is an error naming it, its h and ρ;
 /// the particles are then left unchanged. Each particle's sums run over its
 /// neighbours in grid order, so results do not depend on the thread count.
+///
+/// ```
+/// use hydrokit_grid::SimBox;
+/// use hydrokit_kernel::CubicSpline;
+/// use hydrokit_sph::{compute_density, DensityConfig, Formulation, Particles};
+/// use nalgebra::Vector2;
+///
+/// // A 20 x 20 lattice of spacing 0.05 (ρ = 1) in an open box, expanding
+/// // as v = r, so ∇·v = 2; h starts a little off.
+/// let (side, d) = (20, 0.05);
+/// let x: Vec<Vector2<f64>> = (0..side * side)
+///     .map(|k| Vector2::new((k % side) as f64, (k / side) as f64) * d)
+///     .collect();
+/// let (v, n) = (x.clone(), x.len());
+/// let mut p = Particles::new(x, v, vec![d * d; n], vec![d; n], vec![1.0; n], Formulation::Entropy)?;
+/// let config = DensityConfig::for_kernel::<_, 2>(&CubicSpline);
+/// let report = compute_density(&CubicSpline, &SimBox::<2>::open(), &mut p, &config)?;
+/// assert!(report.max_iterations <= config.max_iterations);
+/// // Every h is consistent with its density, h = η (m/ρ)^(1/2), to the tolerance.
+/// for i in 0..n {
+///     let h = config.eta * (p.m[i] / p.rho[i]).sqrt();
+///     assert!((p.h[i] - h).abs() <= 2.0 * config.tolerance * h);
+/// }
+/// // Away from the open edges: the lattice density and the divergence.
+/// let centre = side / 2 * side + side / 2;
+/// assert!((p.rho[centre] - 1.0).abs() < 1e-2);
+/// assert!((p.div_v[centre] - 2.0).abs() < 1e-2);
+/// # Ok::<(), hydrokit_sph::SphError>(())
+/// ```
 pub fn compute_density<K: Kernel<D>, const D: usize>(
     kernel: &K,
     simbox: &SimBox<D>,

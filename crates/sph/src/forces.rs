@@ -57,6 +57,45 @@ impl<const D: usize> PairRates<D> {
 /// viscosity, conductivity, a user's own law). It must be antisymmetric in
 /// its force for momentum to be conserved. `()` is the empty term: it
 /// inlines to nothing, so a scene without shocks pays nothing.
+///
+/// A user's term, a linear pair drag dv_i/dt = −κ Σ_j m_j v_ij W̄_ij with
+/// W̄_ij = ½[W_ij(h_i) + W_ij(h_j)] (antisymmetric, so momentum is kept):
+///
+/// ```
+/// use hydrokit_grid::SimBox;
+/// use hydrokit_kernel::{CubicSpline, Kernel};
+/// use hydrokit_sph::*;
+/// use nalgebra::Vector1;
+///
+/// struct Drag {
+///     kappa: f64,
+/// }
+/// impl PairTerm<1> for Drag {
+///     fn rates(&self, pair: &Pair<'_, 1>) -> PairRates<1> {
+///         let p = pair.particles;
+///         let w = |h| Kernel::<1>::w(&CubicSpline, pair.r, h);
+///         let w_bar = 0.5 * (w(p.h[pair.i]) + w(p.h[pair.j]));
+///         PairRates { dvdt: pair.v_ij * (-self.kappa * p.m[pair.j] * w_bar), ..PairRates::zero() }
+///     }
+/// }
+///
+/// let n = 100;
+/// let d = 1.0 / n as f64;
+/// let x: Vec<Vector1<f64>> = (0..n).map(|k| Vector1::new((k as f64 + 0.5) * d)).collect();
+/// let v = x.iter().map(|x| Vector1::new((6.0 * x[0]).sin())).collect();
+/// let mut p = Particles::new(x, v, vec![d; n], vec![1.2 * d; n], vec![1.0; n], Formulation::Entropy)?;
+/// let simbox = SimBox::<1>::periodic([0.0], [1.0])?;
+/// compute_density(&CubicSpline, &simbox, &mut p, &DensityConfig::for_kernel::<_, 1>(&CubicSpline))?;
+/// let eos = Eos::adiabatic(1.4)?;
+/// compute_forces(&CubicSpline, &simbox, &eos, &mut p, &())?;
+/// let without = p.dvdt.clone();
+/// compute_forces(&CubicSpline, &simbox, &eos, &mut p, &Drag { kappa: 1.0 })?;
+/// let drag: Vec<f64> = (0..n).map(|i| (p.dvdt[i] - without[i])[0]).collect();
+/// assert!(drag.iter().any(|a| a.abs() > 1e-3)); // it acts on each particle...
+/// let net: f64 = (0..n).map(|i| p.m[i] * drag[i]).sum();
+/// assert!(net.abs() < 1e-12); // ...with no net force
+/// # Ok::<(), SphError>(())
+/// ```
 pub trait PairTerm<const D: usize>: Sync {
     /// The rates this term adds to particle `pair.i` from `pair.j`.
     fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D>;

@@ -49,6 +49,21 @@ pub struct Particles<const D: usize> {
 impl<const D: usize> Particles<D> {
     /// Particles from their state; every value is checked (finite x and v,
     /// m > 0, h > 0, thermal ≥ 0) and an error names the first bad one.
+    ///
+    /// ```
+    /// use hydrokit_sph::{Formulation, Particles};
+    /// use nalgebra::Vector2;
+    ///
+    /// let x = vec![Vector2::new(0.0, 0.0), Vector2::new(0.1, 0.0)];
+    /// let v = vec![Vector2::zeros(); 2];
+    /// let p = Particles::new(x.clone(), v.clone(), vec![1.0; 2], vec![0.1; 2], vec![1.0; 2],
+    ///     Formulation::Energy)?;
+    /// assert_eq!(p.len(), 2);
+    /// let e = Particles::new(x, v, vec![1.0, -1.0], vec![0.1; 2], vec![1.0; 2], Formulation::Energy)
+    ///     .unwrap_err();
+    /// assert_eq!(e.to_string(), "particle 1: m = -1 (must be finite and > 0)");
+    /// # Ok::<(), hydrokit_sph::SphError>(())
+    /// ```
     pub fn new(
         x: Vec<SVector<f64, D>>,
         v: Vec<SVector<f64, D>>,
