@@ -113,6 +113,21 @@ fn erf_diff(a: f64, b: f64) -> f64 {
 impl Advected {
     /// `shape` with `background` and `amplitude`, on the period
     /// [lo, lo + length), moving at `velocity`.
+    ///
+    /// ```
+    /// use hydrokit_exact::advection::{Advected, Shape};
+    ///
+    /// // A top hat on [0.2, 0.4] of the unit period, moving at v = 1.
+    /// let hat = Advected::new(Shape::TopHat { centre: 0.3, width: 0.2 }, 0.0, 1.0, 0.0, 1.0, 1.0)?;
+    /// assert_eq!(hat.value(0.85, 0.5), 1.0); // moved to [0.7, 0.9]
+    /// assert_eq!(hat.value(0.3, 3.0), 1.0); // back after three periods
+    /// // Exact cell averages: the cell [0.85, 0.95] is half covered at t = 0.5.
+    /// assert!((hat.cell_average(0.85, 0.95, 0.5)? - 0.5).abs() < 1e-12);
+    /// // A sine's average over one whole period is its background.
+    /// let wave = Advected::new(Shape::Sine { modes: 2, phase: 0.0 }, 1.0, 0.5, 0.0, 1.0, -0.3)?;
+    /// assert!((wave.cell_average(0.1, 1.1, 0.7)? - 1.0).abs() < 1e-12);
+    /// # Ok::<(), hydrokit_exact::ExactError>(())
+    /// ```
     pub fn new(
         shape: Shape,
         background: f64,

@@ -62,6 +62,20 @@ impl GreshoChan {
     /// p_background + ρ (P_std(r) − 3 − 4 ln 2), which keeps
     /// dP/dr = ρ v_φ²/r; it must stay positive, i.e.
     /// p_background > ρ (4 ln 2 − 2) (the minimum, at the centre).
+    ///
+    /// ```
+    /// use hydrokit_exact::gresho::GreshoChan;
+    ///
+    /// let g = GreshoChan::default();
+    /// assert_eq!(g.v_phi(0.2), 1.0); // the peak of the triangular profile
+    /// assert!((g.pressure(0.0) - 5.0).abs() < 1e-12);
+    /// // Centrifugal balance dP/dr = ρ v_φ²/r, by central difference.
+    /// for r in [0.1, 0.3] {
+    ///     let dp = (g.pressure(r + 1e-6) - g.pressure(r - 1e-6)) / 2e-6;
+    ///     assert!((dp - g.v_phi(r).powi(2) / r).abs() < 1e-6);
+    /// }
+    /// # Ok::<(), hydrokit_exact::ExactError>(())
+    /// ```
     pub fn new(centre: [f64; 2], rho: f64, p_background: f64) -> Result<Self, ExactError> {
         error::finite("centre x", centre[0])?;
         error::finite("centre y", centre[1])?;

@@ -18,6 +18,21 @@ pub struct Noh {
 impl Noh {
     /// Dimension `d` (1, 2, 3), `gamma` > 1, ambient density `rho0` > 0 and
     /// inflow speed `v0` > 0 (towards the centre).
+    ///
+    /// ```
+    /// use hydrokit_exact::noh::Noh;
+    ///
+    /// // The standard 3-D test: γ = 5/3, ρ0 = 1, v0 = 1.
+    /// let noh = Noh::new(3, 5.0 / 3.0, 1.0, 1.0)?;
+    /// assert!((noh.shock_speed() - 1.0 / 3.0).abs() < 1e-15);
+    /// assert!((noh.post_shock_density() - 64.0).abs() < 1e-12); // ρ0 ((γ+1)/(γ−1))^3
+    /// let behind = noh.profile(0.1, 0.6)?; // the shock is at r = 0.2
+    /// assert!(behind.v == 0.0 && (behind.rho - 64.0).abs() < 1e-12);
+    /// let ahead = noh.profile(0.4, 0.6)?; // ρ0 (1 + v0 t/r)^2
+    /// assert!((ahead.rho - 6.25).abs() < 1e-12 && ahead.v == -1.0);
+    /// assert!(Noh::new(3, 1.0, 1.0, 1.0).is_err()); // γ ≤ 1 refused
+    /// # Ok::<(), hydrokit_exact::ExactError>(())
+    /// ```
     pub fn new(d: usize, gamma: f64, rho0: f64, v0: f64) -> Result<Self, ExactError> {
         Ok(Self {
             d: error::dimension(d)?,

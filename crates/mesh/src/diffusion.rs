@@ -58,6 +58,27 @@ impl<const D: usize> Diffusion<D> {
     /// A solver for diffusivity λ > 0 (finite). Outflow and reflecting
     /// boundaries are both zero-flux for a scalar (the ghost equals the
     /// edge cell), periodic wraps.
+    ///
+    /// ```
+    /// use hydrokit_mesh::{Boundary, Diffusion, DiffusionMethod, Field, Mesh};
+    /// use std::f64::consts::PI;
+    ///
+    /// // A sine mode decays as e^(−λk²t), k = 2π.
+    /// let (lambda, t_end) = (0.1, 0.05);
+    /// let mesh = Mesh::<1>::unit(100)?;
+    /// let mut u = Field::from_fn(mesh, 1, |[x]| (2.0 * PI * x).sin())?;
+    /// let u0 = u.get([24]);
+    /// let mut heat = Diffusion::new(mesh, lambda, DiffusionMethod::CrankNicolson, [Boundary::Periodic])?;
+    /// // Crank–Nicolson is stable far above the explicit limit Δx²/(2λ).
+    /// let dt = 10.0 * heat.explicit_limit();
+    /// let steps = (t_end / dt).ceil() as usize;
+    /// for _ in 0..steps {
+    ///     heat.step(&mut u, t_end / steps as f64)?;
+    /// }
+    /// let exact = (-lambda * 4.0 * PI * PI * t_end).exp();
+    /// assert!((u.get([24]) / u0 - exact).abs() < 1e-3);
+    /// # Ok::<(), hydrokit_mesh::MeshError>(())
+    /// ```
     pub fn new(
         mesh: Mesh<D>,
         lambda: f64,

@@ -67,6 +67,29 @@ pub struct BlockSteps {
 impl BlockSteps {
     /// A scheduler for `n` elements with largest step `dt_max` and bins
     /// 0..=`max_bin` (max_bin ≤ 60).
+    ///
+    /// ```
+    /// use hydrokit_time::BlockSteps;
+    ///
+    /// // Three elements whose criteria allow 1, 0.3 and 0.1 of Δt_max = 1:
+    /// // bins 0, 2 and 4, steps 1, 1/4 and 1/16.
+    /// let limits = [1.0, 0.3, 0.1];
+    /// let mut blocks = BlockSteps::new(3, 1.0, 8)?;
+    /// blocks.start(&limits)?;
+    /// assert_eq!((blocks.bin(0), blocks.bin(1), blocks.bin(2)), (0, 2, 4));
+    /// let (mut t, mut updates, mut active) = (0.0, [0; 3], Vec::new());
+    /// while let Some(drift) = blocks.advance() {
+    ///     t += drift; // drift everyone, then kick and restart the active ones
+    ///     blocks.active_into(&mut active);
+    ///     for &i in &active {
+    ///         updates[i] += 1;
+    ///         blocks.restart(i, limits[i])?;
+    ///     }
+    /// }
+    /// assert!(blocks.is_done() && (t - 1.0).abs() < 1e-15);
+    /// assert_eq!(updates, [1, 4, 16]); // 21 force evaluations instead of 48
+    /// # Ok::<(), hydrokit_time::BlockError>(())
+    /// ```
     pub fn new(n: usize, dt_max: f64, max_bin: u32) -> Result<Self, BlockError> {
         if !(dt_max.is_finite() && dt_max > 0.0) {
             return Err(BlockError::InvalidParameter {

@@ -2,6 +2,27 @@
 //! negative or NaN length or speed is an error naming the argument; a zero
 //! speed, acceleration or diffusivity imposes no limit and returns
 //! `f64::INFINITY` (documented, never a silent 0).
+//!
+//! ```
+//! use hydrokit_time::criteria;
+//!
+//! // The step of a run is the smallest limit over its elements and criteria.
+//! let h = [0.01, 0.02, 0.005];
+//! let v_sig = [1.0, 3.0, 0.5];
+//! let a = [10.0, 0.0, 400.0];
+//! let mut dt = f64::INFINITY;
+//! for i in 0..3 {
+//!     dt = dt
+//!         .min(criteria::sph_courant(0.3, h[i], v_sig[i])?)
+//!         .min(criteria::acceleration(0.25, h[i], a[i])?); // a = 0: no limit
+//! }
+//! assert!((dt - 0.25 * (0.005f64 / 400.0).sqrt()).abs() < 1e-15);
+//! // Explicit diffusion in 2-D: Δx²/(4λ).
+//! assert!((criteria::diffusion_limit(0.1, 2, 0.5)? - 0.005).abs() < 1e-15);
+//! // A bad argument is named in the error.
+//! assert_eq!(criteria::mesh_cfl(0.8, -0.1, 1.0).unwrap_err().name, "dx");
+//! # Ok::<(), hydrokit_time::criteria::CriterionError>(())
+//! ```
 
 use thiserror::Error;
 

@@ -78,6 +78,28 @@ impl ThetaMethod {
     }
 
     /// Crank–Nicolson for y' = A y + b.
+    ///
+    /// ```
+    /// use hydrokit_time::ThetaMethod;
+    ///
+    /// // A stiff pair y' = −1000 y, z' = −z + 1, at Δt = 0.01: ten times the
+    /// // explicit stability limit 2/1000, and still stable.
+    /// let a = [(0, 0, -1000.0), (1, 1, -1.0)];
+    /// let mut cn = ThetaMethod::crank_nicolson(2, &a, vec![0.0, 1.0])?;
+    /// let mut be = ThetaMethod::backward_euler(2, &a, vec![0.0, 1.0])?;
+    /// let (mut y_cn, mut y_be) = ([1.0, 0.0], [1.0, 0.0]);
+    /// for _ in 0..100 {
+    ///     cn.step(&mut y_cn, 0.01)?;
+    ///     be.step(&mut y_be, 0.01)?;
+    /// }
+    /// // Amplification factors per step: (1 − kΔt/2)/(1 + kΔt/2) and 1/(1 + kΔt).
+    /// assert!((y_cn[0] - (-4.0f64 / 6.0).powi(100)).abs() < 1e-12);
+    /// assert!((y_be[0] - (1.0f64 / 11.0).powi(100)).abs() < 1e-12);
+    /// // z → 1 − e^(−t): Crank–Nicolson to second order, backward Euler to first.
+    /// let z = 1.0 - (-1.0f64).exp();
+    /// assert!((y_cn[1] - z).abs() < 1e-5 && (y_be[1] - z).abs() < 3e-3);
+    /// # Ok::<(), hydrokit_time::ImplicitError>(())
+    /// ```
     pub fn crank_nicolson(
         n: usize,
         a: &[(usize, usize, f64)],

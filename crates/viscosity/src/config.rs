@@ -191,6 +191,32 @@ pub struct ConfiguredViscosity {
 impl ViscosityConfig {
     /// Builds the configured term for `n` particles of a gas with index γ,
     /// validating every parameter.
+    ///
+    /// ```
+    /// use hydrokit_viscosity::ViscosityConfig;
+    ///
+    /// let config: ViscosityConfig = toml::from_str(
+    ///     r#"
+    ///     law = { name = "signal-velocity" }
+    ///     switch = { name = "morris-monaghan", alpha_min = 0.1, alpha_max = 1.5 }
+    ///     conductivity = 1.0
+    ///     "#,
+    /// )
+    /// .unwrap();
+    /// let term = config.build(1000, 5.0 / 3.0)?; // a PairTerm for compute_forces
+    /// assert!(term.conductivity.is_some());
+    /// // Unknown names are refused when parsing, bad values when building.
+    /// assert!(toml::from_str::<ViscosityConfig>(
+    ///     r#"law = { name = "monaghan", gamma = 2.0 }
+    ///     switch = { name = "constant" }"#
+    /// )
+    /// .is_err());
+    /// let bad: ViscosityConfig =
+    ///     toml::from_str(r#"law = { name = "monaghan" }
+    ///     switch = { name = "constant", alpha = -1.0 }"#).unwrap();
+    /// assert!(bad.build(1000, 1.4).unwrap_err().to_string().contains("alpha = -1"));
+    /// # Ok::<(), hydrokit_viscosity::ViscosityError>(())
+    /// ```
     pub fn build(&self, n: usize, gamma: f64) -> Result<ConfiguredViscosity, ViscosityError> {
         let law = match self.law {
             LawConfig::Monaghan { beta, epsilon } => {

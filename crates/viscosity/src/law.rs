@@ -32,6 +32,18 @@ pub trait Law: Sync + Send {
 /// Monaghan's standard viscosity (Monaghan 1992; the seed):
 /// Π_ij = (−α c_ij μ_ij + β μ_ij²)/ρ_ij, μ_ij = h_ij v_ij·r_ij/(r² + ε h_ij²).
 /// The signal speed is Monaghan's (1992) timestep form c_ij + 1.2(α c_ij + β|μ_ij|).
+///
+/// ```
+/// use hydrokit_viscosity::{Law, Monaghan, PairState};
+///
+/// // An approaching pair: v_ij·r_ij = −0.1 at r = h = 0.1, c = ρ = 1, α = 1.
+/// let s = PairState { alpha: 1.0, v_dot_r: -0.1, r: 0.1, h_ij: 0.1, c_i: 1.0, c_j: 1.0, rho_ij: 1.0 };
+/// let (pi, signal) = Monaghan::default().pi(&s);
+/// let mu = 0.1 * -0.1 / (0.01 + 0.01 * 0.01); // μ_ij, ε = 0.01
+/// assert!((pi - (-mu + 2.0 * mu * mu)).abs() < 1e-12);
+/// assert!((signal - (1.0 + 1.2 * (1.0 + 2.0 * mu.abs()))).abs() < 1e-12);
+/// assert!(Monaghan::new(-1.0, 0.01).is_err()); // β < 0 refused
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Monaghan {
     beta: f64,
