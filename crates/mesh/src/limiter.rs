@@ -37,7 +37,10 @@ impl Limiter {
         }
     }
 
-    /// The limited slope Δ_i from a = u_i − u_{i−1} and b = u_{i+1} − u_i.
+    /// The limited slope Δ_i from a = u_i − u_{i−1} and b = u_{i+1} − u_i:
+    /// 0 if ab ≤ 0, else minmod(a, b) (Roe 1986), minmod(2a, (a+b)/2, 2b)
+    /// (van Leer 1977), 2ab/(a+b) (van Leer 1974) or
+    /// maxmod(minmod(2a, b), minmod(a, 2b)) (Roe 1985).
     #[inline(always)]
     pub fn slope(self, a: f64, b: f64) -> f64 {
         if a * b <= 0.0 {

@@ -69,7 +69,9 @@ impl Eos {
     }
 
     /// Pressure from density and the formulation's thermal variable
-    /// (u or A; ignored by the isothermal law).
+    /// (u or A; ignored by the isothermal law): P = (γ − 1) ρ u (ideal gas,
+    /// energy formulation), P = A ρ^γ (entropy formulation, Springel &
+    /// Hernquist 2002, MNRAS 333, 649), P = c_s² ρ (isothermal).
     #[inline]
     pub fn pressure(&self, formulation: Formulation, rho: f64, thermal: f64) -> f64 {
         match (*self, formulation) {
@@ -79,7 +81,8 @@ impl Eos {
         }
     }
 
-    /// Sound speed: sqrt(γ P/ρ) or c_s.
+    /// Adiabatic sound speed c = sqrt(γ P/ρ) of an ideal gas, or the
+    /// isothermal c_s (e.g. Toro 2009, eq. 3.6).
     #[inline]
     pub fn sound_speed(&self, rho: f64, pressure: f64) -> f64 {
         match *self {

@@ -44,7 +44,10 @@ impl Leapfrog {
         self.valid = false;
     }
 
-    /// One step of size `dt` from `t`; on error q and v are left unchanged.
+    /// One kick-drift-kick step of size `dt` from `t`:
+    /// v^(n+½) = v^n + ½Δt a^n, q^(n+1) = q^n + Δt v^(n+½),
+    /// v^(n+1) = v^(n+½) + ½Δt a^(n+1) (velocity Verlet; Swope et al. 1982,
+    /// J. Chem. Phys. 76, 637). On error q and v are left unchanged.
     #[allow(clippy::needless_range_loop)]
     pub fn step<S: Separable>(
         &mut self,

@@ -147,7 +147,10 @@ impl MorrisMonaghan {
         &self.alpha
     }
 
-    /// dα_i/dt at the current state (∇·v, c, h from the last passes).
+    /// dα_i/dt = max(−∇·v_i, 0)(α_max − α_i) − (α_i − α_min)/τ_i,
+    /// τ_i = h_i/(σ c_i) (Morris & Monaghan 1997, J. Comput. Phys. 136, 41,
+    /// with the (α_max − α_i) factor of Rosswog et al. 2000, A&A 360, 171), at the current state (∇·v,
+    /// c, h from the last passes).
     pub fn rate<const D: usize>(&self, p: &Particles<D>) -> Vec<f64> {
         (0..p.len())
             .map(|i| {
@@ -230,7 +233,9 @@ impl CullenDehnen {
         &self.alpha
     }
 
-    /// α_loc,i for a given d(∇·v_i)/dt.
+    /// α_loc,i = clamp(10 h_i² ξ_i max(−d(∇·v_i)/dt, 0)/c_i², α_min, α_max)
+    /// for a given d(∇·v_i)/dt (Cullen & Dehnen 2010, MNRAS 408, 669, in
+    /// Phantom's form, Price et al. 2018, PASA 35, e031).
     pub fn alpha_loc<const D: usize>(&self, p: &Particles<D>, i: usize, ddiv_dt: f64) -> f64 {
         let compression = (-p.div_v[i]).max(0.0);
         let fac = compression * compression;
