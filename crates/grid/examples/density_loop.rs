@@ -5,7 +5,9 @@
 //! ARA&A 30, 543; Price 2012, JCP 231, 759) is evaluated three ways:
 //!
 //! 1. on a uniform periodic lattice, where the exact density is known
-//!    (ρ0 = 1): the error is the kernel's lattice error, a few 1e-3 at most;
+//!    (ρ0 = 1): the error is the kernel's lattice error, below 1e-3 for
+//!    the B-splines and ~1e-2 for Wendland C2 (its known positive density
+//!    bias; Dehnen & Aly 2012, MNRAS 425, 1068);
 //! 2. against a brute-force O(N²) sum with minimum-image separations, on
 //!    jittered positions: the grid must find exactly the same neighbours
 //!    (agreement to round-off);
@@ -164,7 +166,7 @@ fn lattice_error<K: Kernel<3>>(kernel: K, simbox: &SimBox<3>) -> Result<(), Box<
         "neighbour count within 15% of V_d (R eta)^d (a lattice counts whole shells)",
     )?;
     // Wendland kernels carry a known positive density bias of ~1% at these
-    // neighbour numbers (Dehnen & Aly 2012, §2.3); the B-splines less.
+    // neighbour numbers (Dehnen & Aly 2012); the B-splines far less.
     check(err < 2e-2, "lattice density within 2e-2 of rho0 = 1")
 }
 
