@@ -3,3 +3,4 @@
 //! `benches/`, so that they can depend on every crate at once.
 
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
