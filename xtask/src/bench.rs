@@ -4,7 +4,7 @@
 //!
 //! Each method is a scene with overrides, run at a sweep of resolutions;
 //! each point is (resolution, wall seconds, L1(ρ) against the exact
-//! solution), the wall time the best of `repeats` runs. Writes
+//! solution), the wall time the best of three runs (one for runs over 5 s). Writes
 //! `target/bench/work-precision-{sod,sedov}.csv`, one log-log SVG each
 //! (error against wall time, one curve per method) and prints, for the
 //! target errors, the cheapest method and its margin over the next.
@@ -91,7 +91,12 @@ fn measure(m: &Method, repeats: usize) -> Result<Vec<Point>, String> {
         sets.push(format!("initial.resolution={n}"));
         let mut best = f64::INFINITY;
         let mut l1 = f64::NAN;
-        for _ in 0..repeats {
+        // Repeats only where a run is short enough for timer noise and
+        // the shared machine's jitter to matter.
+        for k in 0..repeats {
+            if k > 0 && best > 5.0 {
+                break;
+            }
             let (s, e) = run_once(m.scene, &sets).map_err(|e| format!("{}: {e}", m.label))?;
             best = best.min(s);
             l1 = e;
@@ -193,7 +198,7 @@ fn sedov_methods(quick: bool) -> Vec<Method> {
     let sph_n: Vec<usize> = if quick {
         vec![32, 64]
     } else {
-        vec![32, 64, 128, 256]
+        vec![32, 64, 128]
     };
     let mesh_n: Vec<usize> = if quick {
         vec![64, 128]
@@ -297,7 +302,7 @@ fn diagram(
 /// Runs the diagrams and prints the cheapest methods.
 pub fn main(opts: &Options) -> ExitCode {
     let dir = Path::new("target/bench");
-    let repeats = if opts.quick { 1 } else { 2 };
+    let repeats = if opts.quick { 1 } else { 3 };
     let mut report = String::new();
     let want = |n: &str| opts.only.as_deref().is_none_or(|o| o == n);
     if want("sod") {
