@@ -40,7 +40,7 @@ mod skin;
 pub use error::GridError;
 pub use grid::NeighbourGrid;
 pub use simbox::{Axis, SimBox};
-pub use skin::{max_displacement, GridCache, Skin};
+pub use skin::{max_displacement, GridBuild, GridCache, GridCacheState, Skin};
 
 /// The README's example, compiled and run as a doc test.
 #[doc = include_str!("../README.md")]

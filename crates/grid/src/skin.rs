@@ -207,4 +207,142 @@ impl<const D: usize> GridCache<D> {
     pub fn invalidate(&mut self) {
         self.grid = None;
     }
+
+    /// What [`GridCache::from_state`] needs to rebuild this cache exactly:
+    /// the skin, the counters and, when a grid is held, the box, positions
+    /// and radii it was built from (for checkpoints; the grid itself is
+    /// not stored, since a build is a deterministic function of them).
+    pub fn state(&self) -> GridCacheState<D> {
+        GridCacheState {
+            skin: self.skin,
+            built: match (&self.grid, &self.simbox) {
+                (Some(_), Some(simbox)) => Some(GridBuild {
+                    simbox: *simbox,
+                    positions: self.positions.clone(),
+                    radii: self.radii.clone(),
+                }),
+                _ => None,
+            },
+            builds: self.builds,
+            reuses: self.reuses,
+        }
+    }
+
+    /// A cache from a [`GridCache::state`]: the held grid is rebuilt from
+    /// the positions and radii of its build, so it is the same grid (the
+    /// same cells, the same particle order) and later queries give the
+    /// same neighbours in the same order as the cache the state came from.
+    pub fn from_state(state: GridCacheState<D>) -> Result<Self, GridError> {
+        let mut cache = Self::new(state.skin)?;
+        if let Some(b) = state.built {
+            cache.grid = Some(crate::NeighbourGrid::build(
+                &b.simbox,
+                &b.positions,
+                &b.radii,
+                state.skin,
+            )?);
+            cache.simbox = Some(b.simbox);
+            cache.positions = b.positions;
+            cache.radii = b.radii;
+        }
+        cache.builds = state.builds;
+        cache.reuses = state.reuses;
+        Ok(cache)
+    }
+}
+
+/// The inputs of a [`GridCache`]'s last build.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridBuild<const D: usize> {
+    /// The box.
+    pub simbox: SimBox<D>,
+    /// Positions at the build.
+    pub positions: Vec<SVector<f64, D>>,
+    /// Search radii at the build.
+    pub radii: Vec<f64>,
+}
+
+/// A [`GridCache`] as plain data ([`GridCache::state`],
+/// [`GridCache::from_state`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridCacheState<const D: usize> {
+    /// The skin.
+    pub skin: f64,
+    /// The last build, when a grid is held.
+    pub built: Option<GridBuild<D>>,
+    /// Grids built so far.
+    pub builds: u64,
+    /// Calls answered by the cached grid.
+    pub reuses: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Neighbour lists in visiting order, for every particle.
+    fn lists(
+        grid: &crate::NeighbourGrid<2>,
+        x: &[SVector<f64, 2>],
+        r: &[f64],
+    ) -> Vec<Vec<usize>> {
+        (0..x.len())
+            .map(|i| {
+                let mut l = Vec::new();
+                grid.gather_one(x, r, i, |j, _, _| l.push(j)).unwrap();
+                l
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_cache_rebuilt_from_its_state_visits_neighbours_in_the_same_order() {
+        let simbox = SimBox::<2>::periodic([0.0; 2], [1.0; 2]).unwrap();
+        let n = 20;
+        let at = |k: usize, shift: f64| {
+            SVector::<f64, 2>::new(
+                ((k % n) as f64 + 0.5 + 0.3 * ((k * 7919) % 13) as f64 / 13.0) / n as f64,
+                ((k / n) as f64 + 0.5) / n as f64 + shift,
+            )
+        };
+        let x0: Vec<_> = (0..n * n).map(|k| at(k, 0.0)).collect();
+        let r = vec![0.12; n * n];
+        let mut cache = GridCache::new(0.05).unwrap();
+        cache.get(&simbox, &x0, &r).unwrap();
+        // Particles drift within the skin: the cached grid stays.
+        let x1: Vec<_> = (0..n * n).map(|k| at(k, 0.01)).collect();
+        let expected = lists(cache.get(&simbox, &x1, &r).unwrap(), &x1, &r);
+        let state = cache.state();
+        assert!(state.built.is_some());
+        assert_eq!((state.builds, state.reuses), (1, 1));
+        let mut restored = GridCache::from_state(state.clone()).unwrap();
+        assert_eq!(restored.state(), state);
+        let got = lists(restored.get(&simbox, &x1, &r).unwrap(), &x1, &r);
+        assert_eq!(got, expected);
+        assert_eq!((restored.builds(), restored.reuses()), (1, 2));
+        // A fresh grid at the drifted positions may visit in another order,
+        // which is why the state keeps the build's positions.
+        let fresh = crate::NeighbourGrid::build(&simbox, &x1, &r, 0.05).unwrap();
+        let mut fresh_sorted = lists(&fresh, &x1, &r);
+        let mut got_sorted = got;
+        for l in fresh_sorted.iter_mut().chain(got_sorted.iter_mut()) {
+            l.sort_unstable();
+        }
+        assert_eq!(fresh_sorted, got_sorted);
+    }
+
+    #[test]
+    fn an_empty_cache_state_round_trips_and_a_bad_skin_is_refused() {
+        let cache = GridCache::<3>::new(0.0).unwrap();
+        let state = cache.state();
+        assert!(state.built.is_none());
+        assert_eq!(GridCache::from_state(state).unwrap().builds(), 0);
+        let bad = GridCacheState::<3> {
+            skin: f64::NAN,
+            built: None,
+            builds: 0,
+            reuses: 0,
+        };
+        assert!(GridCache::from_state(bad).is_err());
+    }
 }

@@ -72,6 +72,18 @@ impl Steppers {
     }
 }
 
+/// A restored growth-check reference must be finite and > 0.
+pub(crate) fn check_reference(reference: Option<f64>) -> Result<(), MeshError> {
+    match reference {
+        Some(r) if !(r.is_finite() && r > 0.0) => Err(MeshError::Parameter {
+            name: "growth reference",
+            value: r,
+            reason: "must be finite and > 0",
+        }),
+        _ => Ok(()),
+    }
+}
+
 /// An advection scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Scheme {
@@ -299,6 +311,22 @@ impl<const D: usize> Advection<D> {
     /// Steps taken since construction or [`Advection::reset`].
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+    /// The step counter and the growth check's reference (checkpoints).
+    pub fn progress(&self) -> crate::SolverProgress {
+        crate::SolverProgress {
+            steps: self.steps,
+            reference: self.reference,
+            fallback_cells: 0,
+        }
+    }
+    /// Restores [`Advection::progress`] (a restart); a reference must be
+    /// finite and > 0.
+    pub fn set_progress(&mut self, progress: crate::SolverProgress) -> Result<(), MeshError> {
+        check_reference(progress.reference)?;
+        self.steps = progress.steps;
+        self.reference = progress.reference;
+        Ok(())
     }
 
     /// A field on the solver's mesh with the ghost layers its scheme

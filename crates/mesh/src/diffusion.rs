@@ -97,6 +97,22 @@ impl<const D: usize> Diffusion<D> {
     pub fn steps(&self) -> u64 {
         self.steps
     }
+    /// The step counter and the growth check's reference (checkpoints).
+    pub fn progress(&self) -> crate::SolverProgress {
+        crate::SolverProgress {
+            steps: self.steps,
+            reference: self.reference,
+            fallback_cells: 0,
+        }
+    }
+    /// Restores [`Diffusion::progress`] (a restart); a reference must be
+    /// finite and > 0.
+    pub fn set_progress(&mut self, progress: crate::SolverProgress) -> Result<(), MeshError> {
+        crate::advection::check_reference(progress.reference)?;
+        self.steps = progress.steps;
+        self.reference = progress.reference;
+        Ok(())
+    }
 
     /// The forward-Euler stability limit 1/(2λ Σ_d Δx_d⁻²) — for a cubic
     /// mesh hydrokit-time's `criteria::diffusion_limit`, Δx²/(2dλ). SSP-RK2

@@ -257,6 +257,32 @@ impl<const D: usize> EulerState<D> {
             .collect()
     }
 
+    /// The flat conserved storage, ghosts included: D + 2 values per
+    /// cell, cell-major, x fastest (for checkpoints).
+    pub fn data(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// Overwrites the flat storage with one of the same length from
+    /// [`EulerState::data`] (a restart); every value must be finite.
+    pub fn set_data(&mut self, data: &[f64]) -> Result<(), MeshError> {
+        if data.len() != self.u.len() {
+            return Err(MeshError::Length {
+                what: "Euler state storage",
+                got: data.len(),
+                expected: self.u.len(),
+            });
+        }
+        if let Some(k) = data.iter().position(|v| !v.is_finite()) {
+            return Err(MeshError::NonFiniteValue {
+                cell: cell_index(&self.geom, k / nv(D)),
+                value: data[k],
+            });
+        }
+        self.u.copy_from_slice(data);
+        Ok(())
+    }
+
     /// Mass, momentum and energy over the interior.
     pub fn totals(&self) -> Totals<D> {
         let mut s = [0.0; NV_MAX];
@@ -515,6 +541,19 @@ impl<const D: usize> Euler<D> {
     /// Cells the positivity fallback has repaired so far.
     pub fn fallback_cells(&self) -> u64 {
         self.fallback_cells
+    }
+    /// The step and fallback counters (checkpoints).
+    pub fn progress(&self) -> crate::SolverProgress {
+        crate::SolverProgress {
+            steps: self.steps,
+            reference: None,
+            fallback_cells: self.fallback_cells,
+        }
+    }
+    /// Restores the counters of [`Euler::progress`] (a restart).
+    pub fn set_progress(&mut self, progress: crate::SolverProgress) {
+        self.steps = progress.steps;
+        self.fallback_cells = progress.fallback_cells;
     }
 
     /// The CFL timestep Δt = C / max_i Σ_d (|v_d| + c)/Δx_d

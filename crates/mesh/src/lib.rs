@@ -61,6 +61,21 @@ pub use euler::{
 pub use limiter::{weno5, Limiter, WENO_EPSILON};
 pub use mesh::{Boundary, Field, Mesh, MAX_CELLS};
 
+/// What a solver carries from one step to the next besides its field, as
+/// plain data: with the field's storage it is everything a restart needs
+/// to continue bit for bit (the solvers' other buffers are overwritten
+/// before every use).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct SolverProgress {
+    /// Steps taken.
+    pub steps: u64,
+    /// The reference max|u| of the growth check (advection and diffusion;
+    /// None before the first step).
+    pub reference: Option<f64>,
+    /// Cells repaired by the positivity fallback so far (Euler).
+    pub fallback_cells: u64,
+}
+
 /// The README's example, compiled and run as a doc test.
 #[doc = include_str!("../README.md")]
 #[cfg(doctest)]

@@ -825,3 +825,23 @@ fn three_dimensional_advection_conserves_and_converges() {
     let order = (err(16) / err(32)).log2();
     assert!((order - 2.0).abs() < 0.15, "3-D Lax–Wendroff order {order}");
 }
+
+#[test]
+fn progress_round_trips_and_a_bad_reference_is_refused() {
+    let mesh = Mesh::<1>::unit(32).unwrap();
+    let mut adv = Advection::new(mesh, [1.0], Scheme::Upwind, [Boundary::Periodic]).unwrap();
+    let mut u = Field::from_interior(mesh, 1, &sine_averages(32, 0.0)).unwrap();
+    adv.step(&mut u, 0.01).unwrap();
+    let progress = adv.progress();
+    assert_eq!(progress.steps, 1);
+    assert!(progress.reference.is_some());
+    let mut other = Advection::new(mesh, [1.0], Scheme::Upwind, [Boundary::Periodic]).unwrap();
+    other.set_progress(progress).unwrap();
+    assert_eq!(other.progress(), progress);
+    let bad = hydrokit_mesh::SolverProgress {
+        reference: Some(f64::INFINITY),
+        ..progress
+    };
+    let e = other.set_progress(bad).unwrap_err();
+    assert!(e.to_string().contains("growth reference"), "{e}");
+}

@@ -544,3 +544,43 @@ fn three_dimensional_periodic_runs_conserve() {
         );
     }
 }
+
+#[test]
+fn a_state_and_progress_restored_mid_run_continue_bit_for_bit() {
+    let mesh = Mesh::<2>::new([24, 24], [-0.5; 2], [0.5; 2]).unwrap();
+    let scheme = EulerScheme::default();
+    let bc = [Boundary::Outflow; 2];
+    let init = |x: [f64; 2]| Primitive {
+        rho: 1.0,
+        v: [0.0; 2],
+        p: if x[0] * x[0] + x[1] * x[1] < 0.01 { 10.0 } else { 0.1 },
+    };
+    let mut a = Euler::new(mesh, GAMMA, scheme, bc).unwrap();
+    let mut sa = a.state(init).unwrap();
+    for _ in 0..5 {
+        let dt = a.dt(&sa, 0.8).unwrap();
+        a.step(&mut sa, dt).unwrap();
+    }
+    // A fresh solver and state given the storage and counters.
+    let mut b = Euler::new(mesh, GAMMA, scheme, bc).unwrap();
+    let mut sb = b.state(init).unwrap();
+    sb.set_data(sa.data()).unwrap();
+    b.set_progress(a.progress());
+    assert_eq!(b.steps(), 5);
+    for _ in 0..5 {
+        let dt = a.dt(&sa, 0.8).unwrap();
+        assert_eq!(dt.to_bits(), b.dt(&sb, 0.8).unwrap().to_bits());
+        a.step(&mut sa, dt).unwrap();
+        b.step(&mut sb, dt).unwrap();
+    }
+    assert!(sa.data().iter().zip(sb.data()).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert_eq!(a.progress(), b.progress());
+    // Storage of another length, or a non-finite value, is refused.
+    let e = sb.set_data(&sa.data()[1..]).unwrap_err();
+    assert!(matches!(e, MeshError::Length { .. }), "{e}");
+    assert!(e.to_string().contains("Euler state storage"), "{e}");
+    let mut bad = sa.data().to_vec();
+    bad[7] = f64::NAN;
+    let e = sb.set_data(&bad).unwrap_err();
+    assert!(matches!(e, MeshError::NonFiniteValue { .. }), "{e}");
+}

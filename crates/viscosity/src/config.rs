@@ -159,6 +159,51 @@ impl AnySwitch {
     }
 }
 
+/// What a switch carries from step to step, as plain data (checkpoints):
+/// empty vectors for what a switch does not keep.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SwitchState {
+    /// α_i of a time-dependent switch.
+    pub alpha: Vec<f64>,
+    /// The Cullen–Dehnen switch's ∇·v_i of the last step.
+    pub previous_div: Option<Vec<f64>>,
+    /// The Balsara factors f_i.
+    pub factor: Vec<f64>,
+}
+
+impl AnySwitch {
+    /// The per-particle state ([`AnySwitch::set_state`] restores it).
+    pub fn state(&self) -> SwitchState {
+        match self {
+            AnySwitch::Constant(_) => SwitchState::default(),
+            AnySwitch::Balsara(b) => SwitchState {
+                factor: b.factors().to_vec(),
+                ..SwitchState::default()
+            },
+            AnySwitch::MorrisMonaghan(m) => SwitchState {
+                alpha: m.alphas().to_vec(),
+                ..SwitchState::default()
+            },
+            AnySwitch::CullenDehnen(c) => SwitchState {
+                alpha: c.alphas().to_vec(),
+                previous_div: c.previous_div().map(<[f64]>::to_vec),
+                factor: Vec::new(),
+            },
+        }
+    }
+
+    /// Restores a [`AnySwitch::state`] of the same kind of switch for the
+    /// same particle count; an error names the field that does not fit.
+    pub fn set_state(&mut self, state: SwitchState) -> Result<(), ViscosityError> {
+        match self {
+            AnySwitch::Constant(_) => Ok(()),
+            AnySwitch::Balsara(b) => b.set_factors(state.factor),
+            AnySwitch::MorrisMonaghan(m) => m.set_alphas(state.alpha),
+            AnySwitch::CullenDehnen(c) => c.set_state(state.alpha, state.previous_div),
+        }
+    }
+}
+
 impl Switch for AnySwitch {
     #[inline(always)]
     fn alpha(&self, i: usize) -> f64 {

@@ -39,7 +39,7 @@ mod term;
 
 pub use conductivity::Conductivity;
 pub use config::{
-    AnyLaw, AnySwitch, ConfiguredViscosity, LawConfig, SwitchConfig, ViscosityConfig,
+    AnyLaw, AnySwitch, ConfiguredViscosity, LawConfig, SwitchConfig, SwitchState, ViscosityConfig,
 };
 pub use law::{Law, Monaghan, PairState, SignalVelocity};
 pub use switch::{Balsara, ConstantAlpha, CullenDehnen, MorrisMonaghan, Switch};

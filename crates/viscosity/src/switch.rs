@@ -76,6 +76,38 @@ impl Balsara {
     pub fn factors(&self) -> &[f64] {
         &self.factor
     }
+
+    /// Sets the factors f_i (a restart; [`Balsara::update`] recomputes
+    /// them). Each must be finite, in [0, 1].
+    pub fn set_factors(&mut self, factors: Vec<f64>) -> Result<(), ViscosityError> {
+        if let Some(&bad) = factors
+            .iter()
+            .find(|f| !(f.is_finite() && (0.0..=1.0).contains(*f)))
+        {
+            return Err(ViscosityError {
+                name: "factor",
+                value: bad,
+                reason: "must be finite, in [0, 1]",
+            });
+        }
+        self.factor = factors;
+        Ok(())
+    }
+}
+
+/// Checks a restored α per particle: one finite value ≥ 0 per particle.
+fn check_alphas(alphas: &[f64], expected: usize) -> Result<(), ViscosityError> {
+    if alphas.len() != expected {
+        return Err(ViscosityError {
+            name: "alpha (count)",
+            value: alphas.len() as f64,
+            reason: "must have one value per particle",
+        });
+    }
+    for &a in alphas {
+        non_negative("alpha", a)?;
+    }
+    Ok(())
 }
 
 impl Switch for Balsara {
@@ -145,6 +177,13 @@ impl MorrisMonaghan {
     /// The current α_i.
     pub fn alphas(&self) -> &[f64] {
         &self.alpha
+    }
+
+    /// Sets every α_i (a restart): one finite value ≥ 0 per particle.
+    pub fn set_alphas(&mut self, alphas: Vec<f64>) -> Result<(), ViscosityError> {
+        check_alphas(&alphas, self.alpha.len())?;
+        self.alpha = alphas;
+        Ok(())
     }
 
     /// dα_i/dt at the current state (∇·v, c, h from the last passes).
@@ -228,6 +267,40 @@ impl CullenDehnen {
     /// The current α_i.
     pub fn alphas(&self) -> &[f64] {
         &self.alpha
+    }
+
+    /// The ∇·v_i remembered from the last step (None before the first).
+    pub fn previous_div(&self) -> Option<&[f64]> {
+        self.previous_div.as_deref()
+    }
+
+    /// Sets every α_i and the remembered ∇·v_i (a restart): one value per
+    /// particle each, α finite and ≥ 0, ∇·v finite.
+    pub fn set_state(
+        &mut self,
+        alphas: Vec<f64>,
+        previous_div: Option<Vec<f64>>,
+    ) -> Result<(), ViscosityError> {
+        check_alphas(&alphas, self.alpha.len())?;
+        if let Some(prev) = &previous_div {
+            if prev.len() != self.alpha.len() {
+                return Err(ViscosityError {
+                    name: "previous div v (count)",
+                    value: prev.len() as f64,
+                    reason: "must have one value per particle",
+                });
+            }
+            if let Some(&bad) = prev.iter().find(|d| !d.is_finite()) {
+                return Err(ViscosityError {
+                    name: "previous div v",
+                    value: bad,
+                    reason: "must be finite",
+                });
+            }
+        }
+        self.alpha = alphas;
+        self.previous_div = previous_div;
+        Ok(())
     }
 
     /// α_loc,i for a given d(∇·v_i)/dt.

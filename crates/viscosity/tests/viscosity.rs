@@ -533,3 +533,63 @@ fn cullen_dehnen_ignores_steady_compression_and_fires_on_steepening() {
     );
     assert!(CullenDehnen::new(3, 1.0, 0.5, 0.1, 0.0).is_err());
 }
+
+#[test]
+fn switch_state_round_trips_and_a_misfit_state_is_refused() {
+    let p = with_flow::<2>(-1.0);
+    let n = p.len();
+    let mut cd = AnySwitch::CullenDehnen(CullenDehnen::new(n, 0.0, 1.0, 0.1, 0.2).unwrap());
+    cd.advance(&p, 0.01);
+    cd.advance(&p, 0.01);
+    let state = cd.state();
+    assert_eq!(state.alpha.len(), n);
+    assert_eq!(state.previous_div.as_ref().map(Vec::len), Some(n));
+    let mut fresh = AnySwitch::CullenDehnen(CullenDehnen::new(n, 0.0, 1.0, 0.1, 0.2).unwrap());
+    fresh.set_state(state.clone()).unwrap();
+    assert_eq!(fresh, cd);
+    // Both advance alike from there, bit for bit.
+    cd.advance(&p, 0.01);
+    fresh.advance(&p, 0.01);
+    assert_eq!(fresh.state(), cd.state());
+
+    let mut mm = AnySwitch::MorrisMonaghan(MorrisMonaghan::new(n, 0.1, 1.5, 0.1, 0.1).unwrap());
+    mm.advance(&p, 0.05);
+    let mut other = AnySwitch::MorrisMonaghan(MorrisMonaghan::new(n, 0.1, 1.5, 0.1, 0.1).unwrap());
+    other.set_state(mm.state()).unwrap();
+    assert_eq!(other, mm);
+
+    let mut b = AnySwitch::Balsara(Balsara::new(1.0).unwrap());
+    b.update(&p);
+    let mut other = AnySwitch::Balsara(Balsara::new(1.0).unwrap());
+    other.set_state(b.state()).unwrap();
+    assert_eq!(other, b);
+
+    // Wrong counts and bad values name the field.
+    let short = SwitchState {
+        alpha: vec![0.5; n - 1],
+        ..SwitchState::default()
+    };
+    let e = mm.set_state(short).unwrap_err();
+    assert_eq!(e.name, "alpha (count)");
+    assert!(e.to_string().contains("one value per particle"), "{e}");
+    let nan = SwitchState {
+        alpha: vec![f64::NAN; n],
+        previous_div: None,
+        factor: Vec::new(),
+    };
+    assert_eq!(mm.set_state(nan).unwrap_err().name, "alpha");
+    let bad_div = SwitchState {
+        alpha: vec![0.5; n],
+        previous_div: Some(vec![0.0; n + 1]),
+        factor: Vec::new(),
+    };
+    assert_eq!(
+        cd.set_state(bad_div).unwrap_err().name,
+        "previous div v (count)"
+    );
+    let bad_factor = SwitchState {
+        factor: vec![2.0; n],
+        ..SwitchState::default()
+    };
+    assert_eq!(b.set_state(bad_factor).unwrap_err().name, "factor");
+}
