@@ -281,11 +281,7 @@ mod tests {
     use super::*;
 
     /// Neighbour lists in visiting order, for every particle.
-    fn lists(
-        grid: &crate::NeighbourGrid<2>,
-        x: &[SVector<f64, 2>],
-        r: &[f64],
-    ) -> Vec<Vec<usize>> {
+    fn lists(grid: &crate::NeighbourGrid<2>, x: &[SVector<f64, 2>], r: &[f64]) -> Vec<Vec<usize>> {
         (0..x.len())
             .map(|i| {
                 let mut l = Vec::new();

@@ -14,6 +14,7 @@ pub use hydrokit_sph as sph;
 pub use hydrokit_time as time;
 pub use hydrokit_viscosity as viscosity;
 
+pub mod checkpoint;
 pub mod ic;
 pub mod mesh_run;
 pub mod run;

@@ -1,13 +1,23 @@
 //! The hydrokit command line: `hydrokit run <scene|file.toml>`,
-//! `hydrokit list`, `hydrokit show <scene>`.
+//! `hydrokit resume <checkpoint>`, `hydrokit list`, `hydrokit show <scene>`.
+//!
+//! SIGINT (Ctrl-C) and SIGTERM stop a run after the step in progress: it
+//! writes a checkpoint and a snapshot and exits with status 130. A second
+//! signal exits at once.
 
 #![forbid(unsafe_code)]
 
 use clap::{Parser, Subcommand};
-use hydrokit::run::{run, summary_text, RunOptions};
+use hydrokit::checkpoint::CheckpointEvery;
+use hydrokit::run::{resume, run, summary_text, RunError, RunOptions};
 use hydrokit::scene::Source;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// The exit status of an interrupted run (128 + SIGINT, as shells report).
+const INTERRUPTED: u8 = 130;
 
 #[derive(Parser)]
 #[command(
@@ -35,6 +45,27 @@ enum Command {
         /// Stop after this many steps.
         #[arg(long)]
         max_steps: Option<u64>,
+        /// Write DIR/checkpoint.hkc every this much simulation time (e.g.
+        /// 0.05) or wall time (e.g. 5min).
+        #[arg(long, value_name = "TIME|Nmin")]
+        checkpoint_every: Option<CheckpointEvery>,
+        /// No progress bar and no summary on stdout.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Continue a run from its checkpoint file.
+    Resume {
+        /// The checkpoint (DIR/checkpoint.hkc).
+        checkpoint: PathBuf,
+        /// Output directory (default: the checkpoint's directory).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Stop after this many steps in all.
+        #[arg(long)]
+        max_steps: Option<u64>,
+        /// A new checkpoint schedule (default: the checkpoint's).
+        #[arg(long, value_name = "TIME|Nmin")]
+        checkpoint_every: Option<CheckpointEvery>,
         /// No progress bar and no summary on stdout.
         #[arg(long, short)]
         quiet: bool,
@@ -55,20 +86,57 @@ fn main() -> ExitCode {
             print!("{text}");
             ExitCode::SUCCESS
         }
-        Err(message) => {
+        Err(Failure::Interrupted(message)) => {
+            eprintln!("{message}");
+            ExitCode::from(INTERRUPTED)
+        }
+        Err(Failure::Other(message)) => {
             eprintln!("error: {message}");
             ExitCode::FAILURE
         }
     }
 }
 
-fn execute(command: Command) -> Result<String, String> {
+enum Failure {
+    Interrupted(String),
+    Other(String),
+}
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        match e {
+            RunError::Interrupted { .. } => Failure::Interrupted(e.to_string()),
+            other => Failure::Other(other.to_string()),
+        }
+    }
+}
+
+fn other(e: impl std::fmt::Display) -> Failure {
+    Failure::Other(e.to_string())
+}
+
+/// A flag set by SIGINT or SIGTERM; a second signal exits at once.
+fn interrupt_flag() -> Result<Arc<AtomicBool>, Failure> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let seen = flag.clone();
+    ctrlc::set_handler(move || {
+        if seen.swap(true, Ordering::SeqCst) {
+            eprintln!("second interrupt: exiting without a checkpoint");
+            std::process::exit(INTERRUPTED.into());
+        }
+        eprintln!("interrupt: stopping after this step to write a checkpoint");
+    })
+    .map_err(|e| Failure::Other(format!("cannot install the interrupt handler: {e}")))?;
+    Ok(flag)
+}
+
+fn execute(command: Command) -> Result<String, Failure> {
     match command {
         Command::List => Ok(hydrokit::scene::list_text()),
         Command::Show { scene } => {
-            let source = Source::resolve(&scene).map_err(|e| e.to_string())?;
+            let source = Source::resolve(&scene).map_err(other)?;
             // Validate, then print the text as written (comments kept).
-            source.scene().map_err(|e| e.to_string())?;
+            source.scene().map_err(other)?;
             Ok(source.text)
         }
         Command::Run {
@@ -76,23 +144,53 @@ fn execute(command: Command) -> Result<String, String> {
             out,
             sets,
             max_steps,
+            checkpoint_every,
             quiet,
         } => {
             let source = Source::resolve(&scene)
                 .and_then(|s| s.with_overrides(&sets))
-                .map_err(|e| e.to_string())?;
-            let scene = source.scene().map_err(|e| e.to_string())?;
+                .map_err(other)?;
+            let scene = source.scene().map_err(other)?;
             let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
             let options = RunOptions {
                 out: Some(out.clone()),
                 progress: !quiet,
                 max_steps,
+                checkpoint_every,
+                interrupt: Some(interrupt_flag()?),
             };
-            let report = run(&scene, &options).map_err(|e| e.to_string())?;
+            let report = run(&scene, &options)?;
             Ok(if quiet {
                 String::new()
             } else {
                 summary_text(&report.summary, Some(&out))
+            })
+        }
+        Command::Resume {
+            checkpoint,
+            out,
+            max_steps,
+            checkpoint_every,
+            quiet,
+        } => {
+            let options = RunOptions {
+                out: out.clone(),
+                progress: !quiet,
+                max_steps,
+                checkpoint_every,
+                interrupt: Some(interrupt_flag()?),
+            };
+            let report = resume(&checkpoint, &options)?;
+            let dir = out.unwrap_or_else(|| {
+                checkpoint
+                    .parent()
+                    .filter(|p| !p.as_os_str().is_empty())
+                    .map_or_else(|| PathBuf::from("."), |p| p.to_path_buf())
+            });
+            Ok(if quiet {
+                String::new()
+            } else {
+                summary_text(&report.summary, Some(&dir))
             })
         }
     }

@@ -2,17 +2,53 @@
 //! advection and heat diffusion, each a [`Simulation`].
 
 use crate::scene::{Initial, Profile, Scene};
-use crate::sim::{Comparison, Conserved, Series, SimError, Simulation};
+use crate::sim::{Comparison, Conserved, Series, SimError, SimState, Simulation, StateError};
 use hydrokit_exact::riemann::{solve, Primitive as P1};
 use hydrokit_exact::sedov::Sedov;
 use hydrokit_mesh::{
     Advection, Boundary, Diffusion, DiffusionMethod, Euler, EulerScheme, EulerState, Field,
     Limiter, Mesh, MeshError, MolIntegrator, Primitive, Reconstruction, RiemannSolver, Scheme,
-    Stepping,
+    SolverProgress, Stepping,
 };
 
 fn build_error(e: impl std::fmt::Display) -> SimError {
     SimError::Build(e.to_string())
+}
+
+fn state_error(key: &str, e: impl std::fmt::Display) -> StateError {
+    StateError::Invalid {
+        key: key.to_string(),
+        reason: e.to_string(),
+    }
+}
+
+/// Saves a scalar-field run: time, the field's storage, the solver's
+/// progress.
+fn save_field(t: f64, u: &Field<1>, progress: SolverProgress) -> SimState {
+    let mut s = SimState::default();
+    s.put_scalar("t", t);
+    s.put_array("field", u.data().to_vec());
+    s.put_counter("steps", progress.steps);
+    if let Some(r) = progress.reference {
+        s.put_scalar("growth-reference", r);
+    }
+    s
+}
+
+/// The inverse of [`save_field`]: (time, progress), the field overwritten.
+fn restore_field(s: &SimState, u: &mut Field<1>) -> Result<(f64, SolverProgress), StateError> {
+    let t = s.time("t")?;
+    let data = s.array("field", u.data().len())?;
+    if let Some(v) = data.iter().find(|v| !v.is_finite()) {
+        return Err(state_error("field", format!("non-finite value {v}")));
+    }
+    u.data_mut().copy_from_slice(data);
+    let progress = SolverProgress {
+        steps: s.counter("steps")?,
+        reference: s.scalars.get("growth-reference").copied(),
+        fallback_cells: 0,
+    };
+    Ok((t, progress))
 }
 
 fn limiter(name: Option<&str>) -> Result<Limiter, SimError> {
@@ -259,6 +295,45 @@ impl<const D: usize> Simulation for EulerRun<D> {
             momentum: t.momentum.to_vec(),
             energy: t.energy,
         }
+    }
+    fn dt_limiter(&self) -> (&'static str, usize) {
+        // The cell with the largest Σ_d (|v_d| + c)/Δx_d, as Euler::dt.
+        let mesh = *self.state.mesh();
+        let dx = mesh.dx();
+        let mut best = (f64::NEG_INFINITY, 0);
+        for (k, w) in self.state.primitives().iter().enumerate() {
+            let c = (self.gamma * w.p / w.rho).sqrt();
+            let r: f64 = (0..D).map(|d| (w.v[d].abs() + c) / dx[d]).sum();
+            if r > best.0 {
+                best = (r, k);
+            }
+        }
+        ("cell", best.1)
+    }
+    fn save_state(&self) -> SimState {
+        let mut s = SimState::default();
+        s.put_scalar("t", self.t);
+        s.put_array("state", self.state.data().to_vec());
+        let progress = self.euler.progress();
+        s.put_counter("steps", progress.steps);
+        s.put_counter("fallback-cells", progress.fallback_cells);
+        s.put_counter("flux-passes", self.flux_passes);
+        s
+    }
+    fn restore_state(&mut self, s: &SimState) -> Result<(), StateError> {
+        let t = s.time("t")?;
+        let data = s.array("state", self.state.data().len())?;
+        self.state
+            .set_data(data)
+            .map_err(|e| state_error("state", e))?;
+        self.euler.set_progress(SolverProgress {
+            steps: s.counter("steps")?,
+            reference: None,
+            fallback_cells: s.counter("fallback-cells")?,
+        });
+        self.flux_passes = s.counter("flux-passes")?;
+        self.t = t;
+        Ok(())
     }
     fn stages(&self) -> Vec<(String, u64)> {
         vec![
@@ -536,6 +611,21 @@ impl Simulation for AdvectionRun {
     fn stages(&self) -> Vec<(String, u64)> {
         vec![("advection-step".into(), self.adv.steps())]
     }
+    fn dt_limiter(&self) -> (&'static str, usize) {
+        // Uniform velocity and cells: every cell limits alike.
+        ("cell", 0)
+    }
+    fn save_state(&self) -> SimState {
+        save_field(self.t, &self.u, self.adv.progress())
+    }
+    fn restore_state(&mut self, s: &SimState) -> Result<(), StateError> {
+        let (t, progress) = restore_field(s, &mut self.u)?;
+        self.adv
+            .set_progress(progress)
+            .map_err(|e| state_error("growth-reference", e))?;
+        self.t = t;
+        Ok(())
+    }
     fn compare(&self) -> Vec<Comparison> {
         let n = self.u.mesh().cells();
         let shift = self.velocity * self.t;
@@ -675,6 +765,21 @@ impl Simulation for DiffusionRun {
     }
     fn stages(&self) -> Vec<(String, u64)> {
         vec![("diffusion-step".into(), self.diff.steps())]
+    }
+    fn dt_limiter(&self) -> (&'static str, usize) {
+        // A fixed step on uniform cells: every cell limits alike.
+        ("cell", 0)
+    }
+    fn save_state(&self) -> SimState {
+        save_field(self.t, &self.u, self.diff.progress())
+    }
+    fn restore_state(&mut self, s: &SimState) -> Result<(), StateError> {
+        let (t, progress) = restore_field(s, &mut self.u)?;
+        self.diff
+            .set_progress(progress)
+            .map_err(|e| state_error("growth-reference", e))?;
+        self.t = t;
+        Ok(())
     }
     fn compare(&self) -> Vec<Comparison> {
         // The top hat has no closed form here (an erf sum): no comparison.

@@ -339,6 +339,11 @@ pub struct Numerics {
     /// Stop after this many steps even before `t_end`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_steps: Option<u64>,
+    /// The timestep floor: a run whose next stable step is shorter stops
+    /// with an error naming the particle or cell that forces it (default
+    /// 1e-12 × `t_end`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_min: Option<f64>,
 }
 
 /// Outputs.
@@ -634,6 +639,9 @@ impl Scene {
         let n = &self.numerics;
         if let Some(c) = n.cfl {
             positive("numerics.cfl", c)?;
+        }
+        if let Some(d) = n.dt_min {
+            positive("numerics.dt_min", d)?;
         }
         if let Some(s) = n.skin {
             if !(s.is_finite() && s >= 0.0) {

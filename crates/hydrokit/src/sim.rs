@@ -1,5 +1,7 @@
 //! The interface every assembled pipeline offers the run driver.
 
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use thiserror::Error;
 
 /// A run that cannot go on. Instabilities name the step, the particle or
@@ -36,6 +38,25 @@ pub enum SimError {
     /// The scene asks for something the pipeline cannot build.
     #[error("cannot build the pipeline: {0}")]
     Build(String),
+    /// The next stable timestep is below the floor (`numerics.dt_min`, by
+    /// default 1e-12 of the end time) or too small to advance the time at
+    /// all; names the particle or cell whose criterion forces it.
+    #[error("timestep collapse at step {step} (t = {time}): dt = {dt:e} is below the floor {floor:e}, forced by {element} {index}")]
+    TimestepCollapse {
+        /// The step about to be taken.
+        step: u64,
+        /// Time at its start.
+        time: f64,
+        /// The timestep offered.
+        dt: f64,
+        /// The floor it fell below.
+        floor: f64,
+        /// `particle` or `cell`.
+        element: &'static str,
+        /// The particle or cell (cells: flat, x fastest) with the smallest
+        /// criterion.
+        index: usize,
+    },
 }
 
 /// Mass, momentum and energy of the whole system.
@@ -75,6 +96,122 @@ pub struct Comparison {
     pub l1: f64,
 }
 
+/// A saved state that does not fit the pipeline it is restored into.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum StateError {
+    /// A value the pipeline needs is not in the state.
+    #[error("the saved state has no {kind} {key:?}")]
+    Missing {
+        /// `counter`, `scalar` or `array`.
+        kind: &'static str,
+        /// Its name.
+        key: String,
+    },
+    /// An array of the wrong length.
+    #[error("the saved array {key:?} has {found} values, the pipeline needs {expected}")]
+    Length {
+        /// Its name.
+        key: String,
+        /// The length needed.
+        expected: usize,
+        /// The length saved.
+        found: usize,
+    },
+    /// A value the pipeline refuses (non-finite, out of range, another
+    /// kind of pipeline).
+    #[error("the saved {key:?} does not fit: {reason}")]
+    Invalid {
+        /// Its name.
+        key: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A pipeline's state as plain data, for checkpoints: named counters,
+/// scalars and `f64` arrays (vectors flattened, components fastest). With
+/// the scene it came from it is everything the pipeline needs to continue
+/// bit for bit ([`Simulation::save_state`], [`Simulation::restore_state`]).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct SimState {
+    /// Counters (steps, stage calls).
+    pub counters: BTreeMap<String, u64>,
+    /// Scalars (the time).
+    pub scalars: BTreeMap<String, f64>,
+    /// Arrays (particle fields, cell storage).
+    pub arrays: BTreeMap<String, Vec<f64>>,
+}
+
+impl SimState {
+    /// Records a counter.
+    pub fn put_counter(&mut self, key: &str, value: u64) {
+        self.counters.insert(key.to_string(), value);
+    }
+    /// Records a scalar.
+    pub fn put_scalar(&mut self, key: &str, value: f64) {
+        self.scalars.insert(key.to_string(), value);
+    }
+    /// Records an array.
+    pub fn put_array(&mut self, key: &str, values: Vec<f64>) {
+        self.arrays.insert(key.to_string(), values);
+    }
+    /// A counter.
+    pub fn counter(&self, key: &str) -> Result<u64, StateError> {
+        self.counters
+            .get(key)
+            .copied()
+            .ok_or_else(|| StateError::Missing {
+                kind: "counter",
+                key: key.to_string(),
+            })
+    }
+    /// A scalar.
+    pub fn scalar(&self, key: &str) -> Result<f64, StateError> {
+        self.scalars
+            .get(key)
+            .copied()
+            .ok_or_else(|| StateError::Missing {
+                kind: "scalar",
+                key: key.to_string(),
+            })
+    }
+    /// An array of exactly `len` values.
+    pub fn array(&self, key: &str, len: usize) -> Result<&[f64], StateError> {
+        let a = self.arrays.get(key).ok_or_else(|| StateError::Missing {
+            kind: "array",
+            key: key.to_string(),
+        })?;
+        if a.len() != len {
+            return Err(StateError::Length {
+                key: key.to_string(),
+                expected: len,
+                found: a.len(),
+            });
+        }
+        Ok(a)
+    }
+    /// An array of exactly `len` values, if recorded.
+    pub fn optional_array(&self, key: &str, len: usize) -> Result<Option<&[f64]>, StateError> {
+        if self.arrays.contains_key(key) {
+            self.array(key, len).map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+    /// A time: a scalar that must be finite and ≥ 0.
+    pub fn time(&self, key: &str) -> Result<f64, StateError> {
+        let t = self.scalar(key)?;
+        if t.is_finite() && t >= 0.0 {
+            Ok(t)
+        } else {
+            Err(StateError::Invalid {
+                key: key.to_string(),
+                reason: format!("{t} is not a time (finite, >= 0)"),
+            })
+        }
+    }
+}
+
 /// An assembled pipeline, stepped by the run driver.
 pub trait Simulation {
     /// `sph` or `mesh`.
@@ -100,4 +237,14 @@ pub trait Simulation {
     fn stages(&self) -> Vec<(String, u64)>;
     /// Comparisons with the exact solution, where one exists.
     fn compare(&self) -> Vec<Comparison>;
+    /// The particle or cell whose timestep criterion is the smallest (for
+    /// the message of a timestep collapse): (`particle` or `cell`, index).
+    fn dt_limiter(&self) -> (&'static str, usize);
+    /// Everything that evolves from step to step (checkpoints).
+    fn save_state(&self) -> SimState;
+    /// Overwrites the evolving state with a [`Simulation::save_state`] of
+    /// a pipeline built from the same scene; the pipeline then continues
+    /// bit for bit as the saved one would have. On error the pipeline may
+    /// be partly overwritten and must be dropped.
+    fn restore_state(&mut self, state: &SimState) -> Result<(), StateError>;
 }

@@ -63,10 +63,10 @@
 
 use crate::ic::{particles, ParticleSetup};
 use crate::scene::{EosKind, Initial, Scene};
-use crate::sim::{Comparison, Conserved, Series, SimError, Simulation};
+use crate::sim::{Comparison, Conserved, Series, SimError, SimState, Simulation, StateError};
 use hydrokit_exact::riemann::{solve, Primitive as P1};
 use hydrokit_exact::sedov::Sedov;
-use hydrokit_grid::{GridCache, SimBox};
+use hydrokit_grid::{Axis, GridBuild, GridCache, GridCacheState, SimBox};
 use hydrokit_kernel::{Kernel, KernelKind, KernelVisitor};
 use hydrokit_sph::{
     compute_density_active, compute_density_cached, compute_forces_active, compute_forces_cached,
@@ -111,6 +111,82 @@ struct Counts {
     sub_steps: u64,
     woken: u64,
     relists: u64,
+}
+
+impl Counts {
+    /// Every counter with its name in a saved state.
+    fn fields(&mut self) -> [(&'static str, &mut u64); 13] {
+        [
+            ("density", &mut self.density),
+            ("forces", &mut self.forces),
+            ("viscosity", &mut self.viscosity),
+            ("energy-equation", &mut self.energy_equation),
+            ("thermal", &mut self.thermal),
+            ("switch", &mut self.switch),
+            ("kicks", &mut self.kicks),
+            ("drifts", &mut self.drifts),
+            ("force-evaluations", &mut self.force_evaluations),
+            ("global-equivalent", &mut self.global_equivalent),
+            ("sub-steps", &mut self.sub_steps),
+            ("woken", &mut self.woken),
+            ("relists", &mut self.relists),
+        ]
+    }
+}
+
+/// Vectors as one flat array, components fastest.
+fn flatten<const D: usize>(v: &[SVector<f64, D>]) -> Vec<f64> {
+    v.iter().flat_map(|x| x.iter().copied()).collect()
+}
+
+/// The inverse of [`flatten`] for `n` vectors.
+fn unflatten<const D: usize>(
+    state: &SimState,
+    key: &str,
+    n: usize,
+) -> Result<Vec<SVector<f64, D>>, StateError> {
+    let flat = state.array(key, n * D)?;
+    Ok(flat
+        .chunks_exact(D)
+        .map(SVector::<f64, D>::from_column_slice)
+        .collect())
+}
+
+/// A box as 3 numbers per axis: (0, 0, 0) open, (1, lo, hi) periodic.
+fn box_to_array<const D: usize>(simbox: &SimBox<D>) -> Vec<f64> {
+    simbox
+        .axes()
+        .iter()
+        .flat_map(|a| match *a {
+            Axis::Open => [0.0, 0.0, 0.0],
+            Axis::Periodic { lo, hi } => [1.0, lo, hi],
+        })
+        .collect()
+}
+
+/// The inverse of [`box_to_array`].
+fn box_from_array<const D: usize>(state: &SimState, key: &str) -> Result<SimBox<D>, StateError> {
+    let a = state.array(key, 3 * D)?;
+    let mut axes = [Axis::Open; D];
+    for (k, axis) in axes.iter_mut().enumerate() {
+        *axis = match a[3 * k] {
+            0.0 => Axis::Open,
+            1.0 => Axis::Periodic {
+                lo: a[3 * k + 1],
+                hi: a[3 * k + 2],
+            },
+            other => {
+                return Err(StateError::Invalid {
+                    key: key.to_string(),
+                    reason: format!("axis {k} has kind {other}, expected 0 (open) or 1 (periodic)"),
+                })
+            }
+        };
+    }
+    SimBox::new(axes).map_err(|e| StateError::Invalid {
+        key: key.to_string(),
+        reason: e.to_string(),
+    })
 }
 
 /// Δt_max offered by [`Simulation::dt`] in block mode is at most
@@ -376,8 +452,9 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         let half_box = (0..D)
             .filter_map(|a| self.simbox.period(a).map(|l| 0.5 * l))
             .fold(f64::INFINITY, f64::min);
-        // The density pass's search radii (same cap), so the grid is reused.
-        let cap = half_box * (1.0 - 1e-9);
+        // The density pass's search radii (same cap, room left for the
+        // grid's skin), so the grid is reused.
+        let cap = (half_box - self.cache.skin()).max(0.0) * (1.0 - 1e-9);
         let radii: Vec<f64> =
             p.h.iter()
                 .map(|&h| (K::SUPPORT * h * LIST_MARGIN).min(cap))
@@ -693,6 +770,148 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
                 "every signal speed is zero: no timestep (a cold gas at rest)",
             ))
         }
+    }
+
+    fn dt_limiter(&self) -> (&'static str, usize) {
+        let mut best = (f64::INFINITY, 0);
+        for i in 0..self.particles.len() {
+            if let Ok(d) = self.criterion(i) {
+                if d < best.0 {
+                    best = (d, i);
+                }
+            }
+        }
+        ("particle", best.1)
+    }
+
+    fn save_state(&self) -> SimState {
+        let p = &self.particles;
+        let mut s = SimState::default();
+        s.put_scalar("t", self.t);
+        s.put_counter("steps", self.steps);
+        s.put_counter("particles", p.len() as u64);
+        for (name, value) in self.counts.clone().fields() {
+            s.put_counter(&format!("count.{name}"), *value);
+        }
+        for (name, v) in [("x", &p.x), ("v", &p.v), ("dvdt", &p.dvdt)] {
+            s.put_array(name, flatten(v));
+        }
+        for (name, v) in [
+            ("m", &p.m),
+            ("h", &p.h),
+            ("rho", &p.rho),
+            ("thermal", &p.thermal),
+            ("p", &p.p),
+            ("c", &p.c),
+            ("f", &p.f),
+            ("dthermal_dt", &p.dthermal_dt),
+            ("div_v", &p.div_v),
+            ("curl_v", &p.curl_v),
+            ("v_sig", &p.v_sig),
+        ] {
+            s.put_array(name, v.clone());
+        }
+        // The neighbour grid: its build inputs, so a restart rebuilds the
+        // same grid and visits neighbours in the same order.
+        let cache = self.cache.state();
+        s.put_scalar("grid.skin", cache.skin);
+        s.put_counter("grid.builds", cache.builds);
+        s.put_counter("grid.reuses", cache.reuses);
+        if let Some(b) = cache.built {
+            s.put_array("grid.box", box_to_array(&b.simbox));
+            s.put_counter("grid.built-particles", b.positions.len() as u64);
+            s.put_array("grid.positions", flatten(&b.positions));
+            s.put_array("grid.radii", b.radii);
+        }
+        if let Some(v) = &self.viscosity {
+            let sw = v.viscosity.switch.state();
+            s.put_array("switch.alpha", sw.alpha);
+            s.put_array("switch.factor", sw.factor);
+            if let Some(prev) = sw.previous_div {
+                s.put_array("switch.previous_div", prev);
+            }
+        }
+        s
+    }
+
+    fn restore_state(&mut self, s: &SimState) -> Result<(), StateError> {
+        let n = self.particles.len();
+        let saved_n = s.counter("particles")?;
+        if saved_n != n as u64 {
+            return Err(StateError::Invalid {
+                key: "particles".into(),
+                reason: format!("{saved_n} saved, the scene makes {n}"),
+            });
+        }
+        let t = s.time("t")?;
+        let p = &mut self.particles;
+        p.x = unflatten(s, "x", n)?;
+        p.v = unflatten(s, "v", n)?;
+        p.dvdt = unflatten(s, "dvdt", n)?;
+        for (name, v) in [
+            ("m", &mut p.m),
+            ("h", &mut p.h),
+            ("rho", &mut p.rho),
+            ("thermal", &mut p.thermal),
+            ("p", &mut p.p),
+            ("c", &mut p.c),
+            ("f", &mut p.f),
+            ("dthermal_dt", &mut p.dthermal_dt),
+            ("div_v", &mut p.div_v),
+            ("curl_v", &mut p.curl_v),
+            ("v_sig", &mut p.v_sig),
+        ] {
+            *v = s.array(name, n)?.to_vec();
+        }
+        p.validate().map_err(|e| StateError::Invalid {
+            key: "particles".into(),
+            reason: e.to_string(),
+        })?;
+        let built = match s.counters.get("grid.built-particles") {
+            Some(&m) => {
+                let m = usize::try_from(m).map_err(|_| StateError::Invalid {
+                    key: "grid.built-particles".into(),
+                    reason: format!("{m} is too large"),
+                })?;
+                Some(GridBuild {
+                    simbox: box_from_array(s, "grid.box")?,
+                    positions: unflatten(s, "grid.positions", m)?,
+                    radii: s.array("grid.radii", m)?.to_vec(),
+                })
+            }
+            None => None,
+        };
+        self.cache = GridCache::from_state(GridCacheState {
+            skin: s.scalar("grid.skin")?,
+            built,
+            builds: s.counter("grid.builds")?,
+            reuses: s.counter("grid.reuses")?,
+        })
+        .map_err(|e| StateError::Invalid {
+            key: "grid".into(),
+            reason: e.to_string(),
+        })?;
+        if let Some(v) = &mut self.viscosity {
+            // The switch checks the counts against its particles.
+            let sw = hydrokit_viscosity::SwitchState {
+                alpha: s.arrays.get("switch.alpha").cloned().unwrap_or_default(),
+                previous_div: s.arrays.get("switch.previous_div").cloned(),
+                factor: s.arrays.get("switch.factor").cloned().unwrap_or_default(),
+            };
+            v.viscosity
+                .switch
+                .set_state(sw)
+                .map_err(|e| StateError::Invalid {
+                    key: "switch".into(),
+                    reason: e.to_string(),
+                })?;
+        }
+        for (name, value) in self.counts.fields() {
+            *value = s.counter(&format!("count.{name}"))?;
+        }
+        self.t = t;
+        self.steps = s.counter("steps")?;
+        Ok(())
     }
 
     fn step(&mut self, dt: f64) -> Result<(), SimError> {

@@ -24,6 +24,7 @@ fn sedov(block: bool) -> Summary {
         out: None,
         progress: false,
         max_steps: None,
+        ..RunOptions::default()
     };
     run(&scene, &options).unwrap().summary
 }

@@ -109,6 +109,9 @@ fn list_show_and_errors() {
 
 #[test]
 fn an_unstable_run_stops_with_the_step_particle_and_quantity_and_keeps_its_last_state() {
+    // At 8 times the Courant limit the SPH timestep collapses (the signal
+    // speeds blow up) before any value turns non-finite: the run stops at
+    // the floor, naming the particle that forces it.
     let out = temp("unstable");
     let result = hydrokit()
         .args(["run", "sod", "--set", "numerics.cfl=8", "-q", "--out"])
@@ -118,10 +121,35 @@ fn an_unstable_run_stops_with_the_step_particle_and_quantity_and_keeps_its_last_
     assert_eq!(result.status.code(), Some(1));
     let err = String::from_utf8_lossy(&result.stderr);
     assert!(
-        err.contains("unstable at step") && err.contains("particle"),
+        err.contains("timestep collapse at step") && err.contains("forced by particle"),
         "{err}"
     );
     assert!(err.contains("last good state written to"), "{err}");
+    let last = read_snapshot_csv(&out.join("snapshot_9999.csv")).unwrap();
+    for (name, values) in &last.columns {
+        assert!(values.iter().all(|v| v.is_finite()), "{name} not finite");
+    }
+    // FTCS advection grows without bound: the growth check stops it,
+    // naming the cell and the quantity.
+    let out = temp("unstable-ftcs");
+    let result = hydrokit()
+        .args([
+            "run",
+            "advection",
+            "--set",
+            "physics.scheme=\"ftcs\"",
+            "-q",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(result.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&result.stderr);
+    assert!(
+        err.contains("unstable at step") && err.contains("cell") && err.contains("has u = "),
+        "{err}"
+    );
     let last = read_snapshot_csv(&out.join("snapshot_9999.csv")).unwrap();
     for (name, values) in &last.columns {
         assert!(values.iter().all(|v| v.is_finite()), "{name} not finite");

@@ -9,6 +9,7 @@ fn options(max_steps: u64) -> RunOptions {
         out: None,
         progress: false,
         max_steps: Some(max_steps),
+        ..RunOptions::default()
     }
 }
 

@@ -553,7 +553,11 @@ fn a_state_and_progress_restored_mid_run_continue_bit_for_bit() {
     let init = |x: [f64; 2]| Primitive {
         rho: 1.0,
         v: [0.0; 2],
-        p: if x[0] * x[0] + x[1] * x[1] < 0.01 { 10.0 } else { 0.1 },
+        p: if x[0] * x[0] + x[1] * x[1] < 0.01 {
+            10.0
+        } else {
+            0.1
+        },
     };
     let mut a = Euler::new(mesh, GAMMA, scheme, bc).unwrap();
     let mut sa = a.state(init).unwrap();
@@ -573,7 +577,11 @@ fn a_state_and_progress_restored_mid_run_continue_bit_for_bit() {
         a.step(&mut sa, dt).unwrap();
         b.step(&mut sb, dt).unwrap();
     }
-    assert!(sa.data().iter().zip(sb.data()).all(|(x, y)| x.to_bits() == y.to_bits()));
+    assert!(sa
+        .data()
+        .iter()
+        .zip(sb.data())
+        .all(|(x, y)| x.to_bits() == y.to_bits()));
     assert_eq!(a.progress(), b.progress());
     // Storage of another length, or a non-finite value, is refused.
     let e = sb.set_data(&sa.data()[1..]).unwrap_err();

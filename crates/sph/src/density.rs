@@ -159,7 +159,9 @@ fn density_core<K: Kernel<D>, const D: usize>(
             (0, f64::INFINITY),
             |best, c| if c.1 < best.1 { c } else { best },
         );
-    let cap = half_box * (1.0 - 1e-9);
+    // The grid widens every query by its skin, and a query may not reach
+    // half a periodic box: the cap leaves room for the skin.
+    let cap = (half_box - cache.skin()).max(0.0) * (1.0 - 1e-9);
     let search: Vec<f64> = particles
         .h
         .iter()
