@@ -44,6 +44,10 @@ const BASE_STEP: f64 = 1.0 / 1024.0;
 /// Largest step times the fastest decay rate 2 + d/(γ−1) (keeps RK4's
 /// relative local error in the stiff mode below 1e-9 for γ close to 1).
 const STIFF_STEP: f64 = 0.05;
+/// Most RK4 steps of the similarity table (its two vectors then take
+/// 48 MiB): γ closer to 1 than this allows, γ − 1 ≲ d/1500, is refused
+/// rather than tabulated with billions of steps.
+const MAX_STEPS: f64 = (1u64 << 20) as f64;
 /// Fraction ξ_c^d of the blast volume left to the centre asymptotics.
 const CENTRE_VOLUME: f64 = 1e-14;
 
@@ -121,7 +125,15 @@ impl Sedov {
         let df = d as f64;
         let lambda = 2.0 + df / (gamma - 1.0);
         let s_c = CENTRE_VOLUME.ln() / df;
-        let steps = (-s_c / base_step.min(STIFF_STEP / lambda)).ceil() as usize;
+        let steps = (-s_c / base_step.min(STIFF_STEP / lambda)).ceil();
+        if !(steps <= MAX_STEPS) {
+            return Err(ExactError::InvalidParameter {
+                field: "gamma",
+                value: gamma,
+                requirement: "far enough above 1 (gamma - 1 > d/1500) for the stiff similarity ODE to be tabulated",
+            });
+        }
+        let steps = steps as usize;
         let h = -s_c / steps as f64;
         let mut y = Vec::with_capacity(steps + 1);
         let mut dy = Vec::with_capacity(steps + 1);

@@ -190,6 +190,16 @@ fn invalid_input_is_an_error() {
         "invalid dimension d = 4: must be 1, 2 or 3"
     );
     assert!(Sedov::new(3, 1.0, 1.0, 1.0).is_err());
+    // γ just above 1 would need billions of integration steps: refused
+    // (it used to abort on a 150 GB allocation).
+    let e = Sedov::new(2, 1.000_000_1, 1.0, 1.0)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("invalid gamma = 1.0000001: must be far enough above 1"),
+        "{e}"
+    );
+    assert!(Sedov::new(3, 1.01, 1.0, 1.0).is_ok());
     assert!(Sedov::new(3, 1.4, -1.0, 1.0)
         .unwrap_err()
         .to_string()

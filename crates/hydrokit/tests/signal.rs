@@ -44,7 +44,10 @@ fn start(out: &Path) -> Child {
 fn interrupt(child: &Child, out: &Path, signal: &str) {
     let t0 = Instant::now();
     while !out.join("snapshot_0000.csv").exists() {
-        assert!(t0.elapsed() < Duration::from_secs(120), "the run never started");
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "the run never started"
+        );
         std::thread::sleep(Duration::from_millis(5));
     }
     std::thread::sleep(Duration::from_millis(300));
