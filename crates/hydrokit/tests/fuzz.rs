@@ -6,7 +6,8 @@
 //! conservation figures.
 //!
 //! `HYDROKIT_FUZZ_CASES` sets the number of cases (default 300; the full
-//! verification run uses 10000). With `HYDROKIT_FUZZ_REPORT=1` the cases
+//! verification run uses 10000), `HYDROKIT_FUZZ_STEPS` the steps each case
+//! runs (default 3). With `HYDROKIT_FUZZ_REPORT=1` the cases
 //! are all run and the defects tallied and printed instead of failing at
 //! the first (proptest then shrinks nothing).
 
@@ -247,7 +248,7 @@ fn temp(k: u64) -> PathBuf {
     std::env::temp_dir().join(format!("hydrokit-fuzz-{}-{k}", std::process::id()))
 }
 
-/// Runs one case for at most 3 steps, with a time limit.
+/// Runs one case for a few steps, with a time limit.
 fn check(text: String, k: u64) -> Result<Outcome, Defect> {
     let (tx, rx) = mpsc::channel();
     let dir = temp(k);
@@ -301,7 +302,7 @@ fn run_case(text: &str, out: PathBuf) -> Result<Outcome, Defect> {
     };
     let options = RunOptions {
         out: Some(out),
-        max_steps: Some(3),
+        max_steps: Some(steps()),
         ..RunOptions::default()
     };
     let report = match run(&scene, &options) {
@@ -357,6 +358,14 @@ fn run_case(text: &str, out: PathBuf) -> Result<Outcome, Defect> {
         }
     }
     Ok(Outcome::Ran)
+}
+
+/// Steps per case (`HYDROKIT_FUZZ_STEPS`, default 3).
+fn steps() -> u64 {
+    std::env::var("HYDROKIT_FUZZ_STEPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(3)
 }
 
 fn cases() -> u32 {
