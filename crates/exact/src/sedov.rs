@@ -126,7 +126,7 @@ impl Sedov {
         let lambda = 2.0 + df / (gamma - 1.0);
         let s_c = CENTRE_VOLUME.ln() / df;
         let steps = (-s_c / base_step.min(STIFF_STEP / lambda)).ceil();
-        if !(steps <= MAX_STEPS) {
+        if steps.is_nan() || steps > MAX_STEPS {
             return Err(ExactError::InvalidParameter {
                 field: "gamma",
                 value: gamma,

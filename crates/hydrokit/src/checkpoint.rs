@@ -114,7 +114,7 @@ pub enum CheckpointError {
         /// The file.
         path: PathBuf,
         /// What is wrong with the scene.
-        source: SceneError,
+        source: Box<SceneError>,
     },
     /// The pipeline cannot be rebuilt from the stored scene.
     #[error("checkpoint `{}`: {source}", path.display())]
@@ -122,7 +122,7 @@ pub enum CheckpointError {
         /// The file.
         path: PathBuf,
         /// The pipeline's error.
-        source: SimError,
+        source: Box<SimError>,
     },
     /// The stored state does not fit the pipeline the scene builds.
     #[error("checkpoint `{}` does not fit its scene: {source}", path.display())]
@@ -130,7 +130,7 @@ pub enum CheckpointError {
         /// The file.
         path: PathBuf,
         /// What does not fit.
-        source: StateError,
+        source: Box<StateError>,
     },
 }
 

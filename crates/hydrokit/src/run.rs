@@ -149,19 +149,19 @@ pub fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> 
     let scene = source.scene().map_err(|source| {
         located(CheckpointError::Scene {
             path: path.to_path_buf(),
-            source,
+            source: Box::new(source),
         })
     })?;
     let mut sim = build(&scene).map_err(|source| {
         located(CheckpointError::Build {
             path: path.to_path_buf(),
-            source,
+            source: Box::new(source),
         })
     })?;
     sim.restore_state(&ck.sim).map_err(|source| {
         located(CheckpointError::State {
             path: path.to_path_buf(),
-            source,
+            source: Box::new(source),
         })
     })?;
     let mut options = options.clone();

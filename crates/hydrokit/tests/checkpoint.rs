@@ -619,7 +619,7 @@ fn a_checkpoint_whose_scene_or_state_does_not_fit_is_refused() {
     let CheckpointError::State { source, .. } = &e else {
         panic!("{e}")
     };
-    assert!(matches!(source, StateError::Length { .. }), "{source}");
+    assert!(matches!(**source, StateError::Length { .. }), "{source}");
     let message = e.to_string();
     assert!(message.contains("does not fit its scene"), "{message}");
     assert!(message.contains("\"state\""), "{message}");

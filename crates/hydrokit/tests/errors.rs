@@ -52,6 +52,10 @@ fn sim_error_physics_names_the_step_and_the_particle() {
         "{m}"
     );
     assert!(!m.contains(&usize::MAX.to_string()), "{m}");
+    assert!(
+        m.ends_with("is not below half the periodic box length 0.5 on axis 0"),
+        "{m}"
+    );
 }
 
 #[test]

@@ -161,7 +161,8 @@ fn density_core<K: Kernel<D>, const D: usize>(
         );
     // The grid widens every query by its skin, and a query may not reach
     // half a periodic box: the cap leaves room for the skin.
-    let cap = (half_box - cache.skin()).max(0.0) * (1.0 - 1e-9);
+    let skin = cache.skin();
+    let cap = (half_box - skin).max(0.0) * (1.0 - 1e-9);
     let search: Vec<f64> = particles
         .h
         .iter()
@@ -170,7 +171,16 @@ fn density_core<K: Kernel<D>, const D: usize>(
     let grid = cache.get_wrapping(simbox, &mut particles.x, &search)?;
     let p = &*particles;
     let solve = |buf: &mut Vec<Candidate<D>>, i: usize| {
-        solve_one(kernel, grid, p, &search, config, (cap, tight_axis), i, buf)
+        solve_one(
+            kernel,
+            grid,
+            p,
+            &search,
+            config,
+            (cap, tight_axis, half_box, skin),
+            i,
+            buf,
+        )
     };
     let solved: Vec<Result<Solved, SphError>> = match active {
         None => (0..n)
@@ -218,7 +228,7 @@ fn solve_one<K: Kernel<D>, const D: usize>(
     p: &Particles<D>,
     search: &[f64],
     config: &DensityConfig,
-    (cap, tight_axis): (f64, usize),
+    (cap, tight_axis, half_box, skin): (f64, usize, f64, f64),
     i: usize,
     buf: &mut Vec<Candidate<D>>,
 ) -> Result<Solved, SphError> {
@@ -282,9 +292,9 @@ fn solve_one<K: Kernel<D>, const D: usize>(
             if h >= h_max {
                 return Err(SphError::Grid(hydrokit_grid::GridError::RadiusTooLarge {
                     particle: i,
-                    radius: K::SUPPORT * next,
+                    radius: K::SUPPORT * next + skin,
                     axis: tight_axis,
-                    half: cap,
+                    half: half_box,
                 }));
             }
             next = h_max;
