@@ -699,3 +699,29 @@ fn every_built_in_scene_round_trips_through_its_toml() {
         assert_eq!(back, s, "{name}");
     }
 }
+
+#[test]
+fn a_wall_time_schedule_writes_checkpoints_as_the_minutes_pass() {
+    // An interval of 1e-9 minutes has passed after every step: a
+    // checkpoint after each step but the last (the end needs none).
+    let s = scene("sod-mesh", &["initial.resolution=32", "t_end=0.01"]);
+    let dir = temp("wall");
+    let report = run(
+        &s,
+        &RunOptions {
+            out: Some(dir.clone()),
+            checkpoint_every: Some(CheckpointEvery::WallMinutes(1e-9)),
+            ..RunOptions::default()
+        },
+    )
+    .unwrap();
+    let steps = report.summary.steps;
+    let ck = checkpoint::read(&report.checkpoint.unwrap().0).unwrap();
+    assert_eq!(ck.driver.checkpoints, steps - 1);
+    assert_eq!(ck.sim.counters["steps"], steps - 1);
+    // The schedule is kept by a resumed run.
+    assert_eq!(
+        ck.driver.checkpoint_every,
+        Some(CheckpointEvery::WallMinutes(1e-9))
+    );
+}
