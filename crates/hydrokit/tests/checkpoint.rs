@@ -725,3 +725,31 @@ fn a_wall_time_schedule_writes_checkpoints_as_the_minutes_pass() {
         Some(CheckpointEvery::WallMinutes(1e-9))
     );
 }
+
+#[test]
+fn the_format_version_1_layout_is_pinned() {
+    // A fixed checkpoint encodes to fixed bytes. If this fails, the
+    // payload layout changed: bump FORMAT_VERSION (old files must then be
+    // refused by version, not misread) and update the pinned bytes.
+    let mut sim = SimState::default();
+    sim.put_counter("steps", 7);
+    sim.put_scalar("t", 0.25);
+    sim.put_array("x", vec![1.0, -0.0, f64::MIN_POSITIVE]);
+    let ck = Checkpoint {
+        hydrokit: "0.1.0".into(),
+        scene: "name = \"a\"\n".into(),
+        sim,
+        driver: dummy_driver(),
+    };
+    let bytes = checkpoint::encode(&ck).unwrap();
+    assert_eq!(&bytes[..8], b"HKCHKPT\n");
+    assert_eq!(bytes[8..12], 1u32.to_le_bytes());
+    let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
+    assert_eq!(len as usize, bytes.len() - HEADER_LEN);
+    let hex: String = bytes[HEADER_LEN..]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    insta::assert_snapshot!(hex);
+    assert_eq!(checkpoint::decode(&bytes, Path::new("pinned")).unwrap(), ck);
+}
