@@ -638,6 +638,15 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             if let Some(k) = (0..D).find(|&k| !(p.x[i][k].is_finite() && p.v[i][k].is_finite())) {
                 return Err((i, "position or velocity", p.v[i][k]));
             }
+            if !p.p[i].is_finite() {
+                return Err((i, "pressure", p.p[i]));
+            }
+            // Finite fields can still overflow the energy (a huge entropy
+            // or velocity): the totals of the summary must stay finite.
+            let e = p.m[i] * (0.5 * p.v[i].norm_squared() + self.internal_energy(i));
+            if !e.is_finite() {
+                return Err((i, "energy m (v^2/2 + u)", e));
+            }
         }
         Ok(())
     }

@@ -175,3 +175,33 @@ fn checkpoint_error_encode_has_a_message() {
     };
     assert_eq!(e.to_string(), "cannot encode the checkpoint: out of memory");
 }
+
+#[test]
+fn sim_error_unstable_catches_an_energy_that_overflows() {
+    // Found by the fuzz test: β = 1e300 heats by more than f64 can hold
+    // while A stays finite; the run used to end "successfully" with an
+    // infinite total energy in its summary.
+    let s = scene(
+        "sedov",
+        &[
+            "initial.resolution=8",
+            "initial.rho=1000.0",
+            "physics.viscosity.law={ name = \"monaghan\", beta = 1e300 }",
+        ],
+    );
+    let e = run(&s, &RunOptions::default()).unwrap_err();
+    let RunError::Sim {
+        error: SimError::Unstable {
+            element, quantity, ..
+        },
+        ..
+    } = &e
+    else {
+        panic!("{e}")
+    };
+    assert_eq!((*element, *quantity), ("particle", "energy m (v^2/2 + u)"));
+    assert!(
+        e.to_string().contains("has energy m (v^2/2 + u) = inf"),
+        "{e}"
+    );
+}

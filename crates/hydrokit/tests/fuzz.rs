@@ -7,7 +7,8 @@
 //!
 //! `HYDROKIT_FUZZ_CASES` sets the number of cases (default 300; the full
 //! verification run uses 10000), `HYDROKIT_FUZZ_STEPS` the steps each case
-//! runs (default 3). With `HYDROKIT_FUZZ_REPORT=1` the cases
+//! runs (default 3), `HYDROKIT_FUZZ_SEED` the generator's seed (default
+//! fixed, so CI is reproducible). With `HYDROKIT_FUZZ_REPORT=1` the cases
 //! are all run and the defects tallied and printed instead of failing at
 //! the first (proptest then shrinks nothing).
 
@@ -94,7 +95,13 @@ enum Mutation {
     Number(Index, Bad),
     /// Add an unknown key to the table at a path (or the top).
     Unknown(Index),
+    /// Multiply a float at a path by a factor: extreme values that the
+    /// ranges accept, for the run-time paths.
+    Scale(Index, f64),
 }
+
+/// Factors of [`Mutation::Scale`].
+const FACTORS: [f64; 8] = [1e-9, 1e-3, 0.1, -1.0, 10.0, 1e3, 1e6, 1e12];
 
 fn bad() -> impl Strategy<Value = Bad> {
     prop_oneof![
@@ -113,6 +120,8 @@ fn mutation() -> impl Strategy<Value = Mutation> {
         2 => (any::<Index>(), bad()).prop_map(|(i, b)| Mutation::Set(i, b)),
         7 => (any::<Index>(), bad()).prop_map(|(i, b)| Mutation::Number(i, b)),
         1 => any::<Index>().prop_map(Mutation::Unknown),
+        4 => (any::<Index>(), prop::sample::select(FACTORS.to_vec()))
+            .prop_map(|(i, f)| Mutation::Scale(i, f)),
     ]
 }
 
@@ -198,6 +207,32 @@ fn mutated(scene: usize, mutations: &[Mutation]) -> String {
                         (_, other) => other.value(),
                     };
                     t.insert(key, v);
+                }
+            }
+            Mutation::Scale(i, factor) => {
+                let floats: Vec<Vec<String>> = all
+                    .iter()
+                    .filter(|p| {
+                        let mut node = Some(&table);
+                        for part in &p[..p.len() - 1] {
+                            node = node.and_then(|t| t.get(part)).and_then(Value::as_table);
+                        }
+                        matches!(
+                            node.and_then(|t| t.get(p.last().unwrap())),
+                            Some(Value::Float(_))
+                        )
+                    })
+                    .cloned()
+                    .collect();
+                if floats.is_empty() {
+                    continue;
+                }
+                let p = &floats[i.index(floats.len())];
+                if let Some(t) = parent(&mut table, p) {
+                    let key = p.last().unwrap().clone();
+                    if let Some(Value::Float(v)) = t.get(&key).cloned() {
+                        t.insert(key, Value::Float(v * factor));
+                    }
                 }
             }
             Mutation::Unknown(i) => {
@@ -368,6 +403,23 @@ fn steps() -> u64 {
         .unwrap_or(3)
 }
 
+/// The seed of the case generator (`HYDROKIT_FUZZ_SEED`, default fixed,
+/// so a run is reproducible; set another to explore new cases).
+fn seed() -> u64 {
+    std::env::var("HYDROKIT_FUZZ_SEED")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0x4859_4452_4f4b_4954)
+}
+
+fn config(cases: u32) -> Config {
+    let mut config = Config::with_cases(cases);
+    config.failure_persistence = None;
+    config.max_shrink_iters = 200;
+    config.rng_seed = proptest::test_runner::RngSeed::Fixed(seed());
+    config
+}
+
 fn cases() -> u32 {
     std::env::var("HYDROKIT_FUZZ_CASES")
         .ok()
@@ -388,10 +440,7 @@ fn mutated_scenes_run_or_fail_with_a_typed_error() {
             forward(info);
         }
     }));
-    let mut config = Config::with_cases(n);
-    config.failure_persistence = None;
-    config.max_shrink_iters = 200;
-    let mut runner = TestRunner::new(config);
+    let mut runner = TestRunner::new(config(n));
     let report = std::env::var("HYDROKIT_FUZZ_REPORT").is_ok_and(|v| v == "1");
     let mut tally = std::collections::BTreeMap::<&str, u64>::new();
     let mut outcomes = std::collections::BTreeMap::<String, u64>::new();
@@ -439,7 +488,7 @@ fn mutated_scenes_run_or_fail_with_a_typed_error() {
 fn the_mutations_reach_every_outcome() {
     // The generator is not vacuous: across a few hundred cases some scenes
     // are refused, some runs fail and some run.
-    let mut runner = TestRunner::new(Config::with_cases(1));
+    let mut runner = TestRunner::new(config(1));
     let strategy = case();
     let mut seen = std::collections::BTreeSet::new();
     for k in 0..300 {
