@@ -134,9 +134,9 @@ fn sod_methods(quick: bool) -> Vec<Method> {
         vec![100, 200, 400, 800, 1600]
     };
     let mesh_n: Vec<usize> = if quick {
-        vec![64, 128, 256]
+        vec![16, 32, 64, 128]
     } else {
-        vec![64, 128, 256, 512, 1024, 2048]
+        vec![16, 32, 64, 128, 256, 512, 1024, 2048]
     };
     let sph = |label: &str, sets: &[&str]| Method {
         label: format!("SPH {label}"),
@@ -201,9 +201,9 @@ fn sedov_methods(quick: bool) -> Vec<Method> {
         vec![32, 64, 128]
     };
     let mesh_n: Vec<usize> = if quick {
-        vec![64, 128]
+        vec![32, 64]
     } else {
-        vec![64, 128, 256, 512]
+        vec![32, 64, 128, 256, 512]
     };
     let mut v = Vec::new();
     for k in ["m4", "wendland-c4"] {
@@ -328,7 +328,7 @@ pub fn main(opts: &Options) -> ExitCode {
             "Sedov 2-D: L1(ρ) against wall time",
             &sedov_methods(opts.quick),
             repeats,
-            &[3e-2, 1e-2],
+            &[1e-1, 7e-2],
         ) {
             Ok(s) => report.push_str(&s),
             Err(e) => {

@@ -57,6 +57,11 @@ pub fn register(cases: &mut Vec<Box<dyn Runnable>>) {
         &[MASS, MOMENTUM],
         conservation,
     )));
+    cases.push(Box::new(Simple::full_only(
+        "sph/long-run",
+        &[MASS, MOMENTUM, MEMORY],
+        long_run,
+    )));
 }
 
 const SOD_SLOPE: Tol = Tol::new(
@@ -101,6 +106,11 @@ const MASS: Tol = Tol::new(
     "|mass relative change|",
     Threshold::AtMost(1e-14),
     "particle masses are never changed (round-off of the sum)",
+);
+const MEMORY: Tol = Tol::new(
+    "resident memory growth over the last 90% of a long run [KiB]",
+    Threshold::AtMost(1024.0),
+    "nothing kept per step: growth bounded by allocator noise (1 MiB)",
 );
 const MOMENTUM: Tol = Tol::new(
     "|momentum change| / sum m|v|",
@@ -1000,4 +1010,92 @@ fn momentum_scale(s: &dyn Simulation) -> f64 {
     (0..m.len())
         .map(|i| m[i] * vs.iter().map(|c| c[i] * c[i]).sum::<f64>().sqrt())
         .sum()
+}
+
+/// Resident and peak memory of this process in KiB (Linux `/proc`;
+/// `None` elsewhere).
+fn memory_kib() -> Option<(f64, f64)> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let field = |key: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(key))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse::<f64>().ok())
+    };
+    Some((field("VmRSS:")?, field("VmHWM:")?))
+}
+
+/// 1e5 steps of the 2-D Sedov blast and of Kelvin–Helmholtz (32², the
+/// periodic box far past the scenes' end times): conservation after 1e5
+/// steps and the memory at 1e4 and 1e5 steps — a pipeline that retained
+/// anything per step would grow between the two.
+fn long_run(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
+    let steps: u64 = match mode {
+        Mode::Quick => 2_000,
+        Mode::Full => 100_000,
+    };
+    let mut figures = Vec::new();
+    for name in ["sedov", "kelvin-helmholtz"] {
+        let sc = scene(
+            name,
+            &[
+                "initial.resolution=32".into(),
+                "t_end=1e9".into(),
+                // The default floor scales with t_end; this run has no end.
+                "numerics.dt_min=1e-12".into(),
+            ],
+        )?;
+        let mut sim = build(&sc).map_err(|e| e.to_string())?;
+        let c0 = sim.conserved();
+        let scale0 = momentum_scale(sim.as_ref());
+        let mut at_tenth = None;
+        for k in 1..=steps {
+            let dt = sim.dt().map_err(|e| format!("{name}: {e}"))?;
+            sim.step(dt).map_err(|e| format!("{name}: {e}"))?;
+            if k == steps / 10 {
+                at_tenth = memory_kib();
+            }
+        }
+        let at_end = memory_kib();
+        let c1 = sim.conserved();
+        let scale = scale0
+            .max(momentum_scale(sim.as_ref()))
+            .max(f64::MIN_POSITIVE);
+        let dp = c0
+            .momentum
+            .iter()
+            .zip(&c1.momentum)
+            .map(|(a, b)| (b - a).abs())
+            .fold(0.0, f64::max);
+        let label = format!("{name} 32^2, {steps} steps (t = {:.3})", sim.time());
+        figures.push(MASS.figure(
+            format!("{label}: |mass relative change|"),
+            ((c1.mass - c0.mass) / c0.mass).abs(),
+        ));
+        figures.push(MOMENTUM.figure(
+            format!("{label}: max |momentum change| / sum m|v|"),
+            dp / scale,
+        ));
+        figures.push(Figure::report(
+            format!("{label}: |energy relative change|"),
+            ((c1.energy - c0.energy) / c0.energy).abs(),
+            "leapfrog error accumulated over the run",
+        ));
+        if let (Some((rss_a, _)), Some((rss_b, peak))) = (at_tenth, at_end) {
+            figures.push(MEMORY.figure(
+                format!(
+                    "{label}: resident memory growth from step {} to {steps} [KiB]",
+                    steps / 10
+                ),
+                rss_b - rss_a,
+            ));
+            figures.push(Figure::report(
+                format!("{label}: peak resident memory of the process [MiB]"),
+                peak / 1024.0,
+                "VmHWM of the whole verify process so far",
+            ));
+        }
+    }
+    Ok(figures)
 }
