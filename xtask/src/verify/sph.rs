@@ -966,36 +966,55 @@ fn conservation(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String>
         let c0 = first.conserved();
         let scale0 = momentum_scale(first.as_ref());
         let sim = drive(&sc, |_| {})?;
-        let c1 = sim.conserved();
-        let scale = scale0
-            .max(momentum_scale(sim.as_ref()))
-            .max(f64::MIN_POSITIVE);
-        let dp = c0
-            .momentum
-            .iter()
-            .zip(&c1.momentum)
-            .map(|(a, b)| (b - a).abs())
-            .fold(0.0, f64::max);
         let label = format!(
             "{name} ({}, t = {})",
             sets.join(" ").replace("initial.", ""),
             sc.t_end
         );
-        figures.push(MASS.figure(
-            format!("{label}: |mass relative change|"),
-            ((c1.mass - c0.mass) / c0.mass).abs(),
-        ));
-        figures.push(MOMENTUM.figure(
-            format!("{label}: max |momentum change| / sum m|v|"),
-            dp / scale,
-        ));
-        figures.push(Figure::report(
-            format!("{label}: |energy relative change|"),
-            ((c1.energy - c0.energy) / c0.energy).abs(),
+        figures.extend(conservation_figures(
+            &label,
+            &c0,
+            scale0,
+            sim.as_ref(),
             "leapfrog time error; viscous heating balances the kinetic loss",
         ));
     }
     Ok(figures)
+}
+
+/// Mass (judged), momentum (judged, against the larger of `scale0` and
+/// Σ m|v| at the end) and energy (reported) of `sim` against its initial
+/// totals `c0`.
+fn conservation_figures(
+    label: &str,
+    c0: &hydrokit::sim::Conserved,
+    scale0: f64,
+    sim: &dyn Simulation,
+    energy_basis: &'static str,
+) -> Vec<Figure> {
+    let c1 = sim.conserved();
+    let scale = scale0.max(momentum_scale(sim)).max(f64::MIN_POSITIVE);
+    let dp = c0
+        .momentum
+        .iter()
+        .zip(&c1.momentum)
+        .map(|(a, b)| (b - a).abs())
+        .fold(0.0, f64::max);
+    vec![
+        MASS.figure(
+            format!("{label}: |mass relative change|"),
+            ((c1.mass - c0.mass) / c0.mass).abs(),
+        ),
+        MOMENTUM.figure(
+            format!("{label}: max |momentum change| / sum m|v|"),
+            dp / scale,
+        ),
+        Figure::report(
+            format!("{label}: |energy relative change|"),
+            ((c1.energy - c0.energy) / c0.energy).abs(),
+            energy_basis,
+        ),
+    ]
 }
 
 /// Σ m|v| of a state: the scale of its momentum round-off.
@@ -1048,7 +1067,9 @@ fn long_run(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
         )?;
         let mut sim = build(&sc).map_err(|e| e.to_string())?;
         let c0 = sim.conserved();
-        let scale0 = momentum_scale(sim.as_ref());
+        // The round-off of Σ m v scales with the largest Σ m|v| of the
+        // run (the blast's early expansion), not with its decayed end.
+        let mut scale = momentum_scale(sim.as_ref());
         let mut at_tenth = None;
         for k in 1..=steps {
             let dt = sim.dt().map_err(|e| format!("{name}: {e}"))?;
@@ -1056,30 +1077,17 @@ fn long_run(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
             if k == steps / 10 {
                 at_tenth = memory_kib();
             }
+            if k.is_multiple_of(500) {
+                scale = scale.max(momentum_scale(sim.as_ref()));
+            }
         }
         let at_end = memory_kib();
-        let c1 = sim.conserved();
-        let scale = scale0
-            .max(momentum_scale(sim.as_ref()))
-            .max(f64::MIN_POSITIVE);
-        let dp = c0
-            .momentum
-            .iter()
-            .zip(&c1.momentum)
-            .map(|(a, b)| (b - a).abs())
-            .fold(0.0, f64::max);
         let label = format!("{name} 32^2, {steps} steps (t = {:.3})", sim.time());
-        figures.push(MASS.figure(
-            format!("{label}: |mass relative change|"),
-            ((c1.mass - c0.mass) / c0.mass).abs(),
-        ));
-        figures.push(MOMENTUM.figure(
-            format!("{label}: max |momentum change| / sum m|v|"),
-            dp / scale,
-        ));
-        figures.push(Figure::report(
-            format!("{label}: |energy relative change|"),
-            ((c1.energy - c0.energy) / c0.energy).abs(),
+        figures.extend(conservation_figures(
+            &label,
+            &c0,
+            scale,
+            sim.as_ref(),
             "leapfrog error accumulated over the run",
         ));
         if let (Some((rss_a, _)), Some((rss_b, peak))) = (at_tenth, at_end) {
