@@ -15,7 +15,9 @@ pub use hydrokit_time as time;
 pub use hydrokit_viscosity as viscosity;
 
 pub mod checkpoint;
-pub mod ic;
+// Initial-condition generators: internal to the pipelines (a scene is the
+// public way to ask for initial conditions).
+pub(crate) mod ic;
 pub mod mesh_run;
 pub mod run;
 pub mod scene;
