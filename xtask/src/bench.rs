@@ -15,8 +15,6 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use hydrokit::output::{plot_svg, Curve, Panel, Scale, Style};
-use hydrokit::run::build;
-use hydrokit::scene::Source;
 
 /// Options of `cargo xtask bench`.
 #[derive(Debug, Default)]
@@ -58,22 +56,12 @@ struct Point {
     l1: f64,
 }
 
-/// Runs a scene to its end once; wall seconds and L1(ρ).
+/// Runs a scene to its end once (building included); wall seconds and
+/// L1(ρ).
 fn run_once(scene: &'static str, sets: &[String]) -> Result<(f64, f64), String> {
-    let sc = Source::resolve(scene)
-        .and_then(|s| s.with_overrides(sets))
-        .and_then(|s| s.scene())
-        .map_err(|e| e.to_string())?;
+    let sc = crate::verify::scene(scene, sets)?;
     let start = Instant::now();
-    let mut sim = build(&sc).map_err(|e| e.to_string())?;
-    while sim.time() < sc.t_end {
-        let dt = sim.dt().map_err(|e| e.to_string())?;
-        let h = dt.min(sc.t_end - sim.time());
-        sim.step(h).map_err(|e| e.to_string())?;
-        if h < dt {
-            break;
-        }
-    }
+    let sim = crate::verify::drive(&sc, |_| {})?;
     let seconds = start.elapsed().as_secs_f64();
     let l1 = sim
         .compare()

@@ -260,6 +260,7 @@ fn advection_orders(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, Str
     figures.push(ORDER_5.figure("weno5 ssp-rk3: L1 slope, dt ~ h^(5/3), N = 20..160", p));
     series.push(("weno5 ssp-rk3".into(), ns.to_vec(), errs, p));
     extras.plots.push(Plot {
+        case: String::new(),
         file: "mesh-advection-orders-convergence.svg".into(),
         title: "Advection of sin 2πx, one period: L1 error against N".into(),
         x_label: "cells N".into(),
@@ -577,6 +578,7 @@ fn stability_limits(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, Str
         unclean as f64,
     ));
     extras.plots.push(Plot {
+        case: String::new(),
         file: "mesh-stability-limits-curves.svg".into(),
         title: "Advection stability: growth over 4000 steps".into(),
         x_label: "Courant number C".into(),
@@ -749,6 +751,7 @@ impl SodExact {
             })
             .collect();
         Plot {
+            case: String::new(),
             file: file.into(),
             title: title.into(),
             x_label: "x".into(),
@@ -873,6 +876,7 @@ fn sod_table(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
         &runs,
     ));
     extras.plots.push(Plot {
+        case: String::new(),
         file: "mesh-sod-convergence.svg".into(),
         title: "Sod on the mesh: L1(ρ) against N".into(),
         x_label: "cells N".into(),

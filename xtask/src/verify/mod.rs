@@ -10,6 +10,8 @@ mod mesh;
 mod report;
 mod sph;
 
+pub use sph::{drive, scene};
+
 use std::fmt::Write as _;
 use std::process::ExitCode;
 use std::time::Instant;
@@ -485,6 +487,7 @@ pub fn main(opts: &Options) -> ExitCode {
             continue;
         }
         let t0 = Instant::now();
+        let plots_before = extras.plots.len();
         eprintln!("verify: {name} ...");
         // A panic anywhere in a case is a failure of that case, not of the
         // suite: the other cases still run and report.
@@ -515,6 +518,9 @@ pub fn main(opts: &Options) -> ExitCode {
                 case: name.clone(),
                 figure: Err(msg),
             }),
+        }
+        for plot in &mut extras.plots[plots_before..] {
+            plot.case = name.clone();
         }
         timings.push((name, t0.elapsed().as_secs_f64()));
     }

@@ -12,6 +12,8 @@ use super::{fmt_num, fmt_threshold, Row};
 /// One SVG figure of the report.
 #[derive(Debug, Clone)]
 pub struct Plot {
+    /// The case that made it (set by the driver).
+    pub case: String,
     /// File name inside the report folder, e.g. `sph-sod-profile.svg`.
     pub file: String,
     /// Title drawn on the figure.
@@ -102,8 +104,7 @@ pub fn write(
             }
         }
         let _ = writeln!(md);
-        let prefix = case.replace('/', "-");
-        for plot in plots.iter().filter(|p| p.file.starts_with(&prefix)) {
+        for plot in plots.iter().filter(|p| &p.case == case) {
             match plot_svg(
                 &dir.join(&plot.file),
                 &plot.title,

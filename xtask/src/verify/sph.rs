@@ -118,15 +118,17 @@ const MOMENTUM: Tol = Tol::new(
     "antisymmetric pair forces, periodic or force-free edges (round-off)",
 );
 
-fn scene(name: &str, sets: &[String]) -> Result<Scene, String> {
+/// A built-in scene with `key=value` overrides.
+pub fn scene(name: &str, sets: &[String]) -> Result<Scene, String> {
     Source::resolve(name)
         .and_then(|s| s.with_overrides(sets))
         .and_then(|s| s.scene())
         .map_err(|e| e.to_string())
 }
 
-/// Steps a scene to `t_end`, calling `observe` after every step.
-fn drive(
+/// Builds a scene and steps it to `t_end`, calling `observe` after every
+/// step.
+pub fn drive(
     scene: &Scene,
     mut observe: impl FnMut(&dyn Simulation),
 ) -> Result<Box<dyn Simulation>, String> {
@@ -285,6 +287,7 @@ fn sod_table(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
         &runs,
     ));
     extras.plots.push(Plot {
+        case: String::new(),
         file: "sph-sod-convergence.svg".into(),
         title: "Sod with SPH: L1(ρ) against particles in the dense half".into(),
         x_label: "particles in the dense half".into(),
@@ -494,6 +497,7 @@ fn sedov_plot(file: &str, title: &str, runs: &[(&str, &SedovRun)]) -> Plot {
         Style::Line,
     ));
     Plot {
+        case: String::new(),
         file: file.into(),
         title: title.into(),
         x_label: "r".into(),
@@ -739,6 +743,7 @@ fn kelvin_helmholtz(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, Stri
         "Chandrasekhar (1961); the smoothed interface grows slower",
     ));
     extras.plots.push(Plot {
+        case: String::new(),
         file: "sph-kelvin-helmholtz-growth.svg".into(),
         title: "Kelvin-Helmholtz: amplitude of the seeded v_y mode".into(),
         x_label: "t".into(),
@@ -930,6 +935,7 @@ fn stability(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
         unclean as f64,
     ));
     extras.plots.push(Plot {
+        case: String::new(),
         file: "sph-stability-limit-bisection.svg".into(),
         title: "SPH leapfrog: stable (1) or not (0) against the Courant number".into(),
         x_label: "C = dt v_sig / h".into(),
