@@ -39,10 +39,13 @@
 //! 2. per sub-step: drift every position by the sub-step with its
 //!    half-kicked velocity; predict every velocity and thermal variable
 //!    from its last kick, v_i(t) = v_i(t_i) + (t − t_i) a_i (for the
-//!    active ones that is the global step's v_half + Δt/2 a); density and
-//!    forces for the active particles only
+//!    active ones that is the global step's v_half + Δt/2 a); density for
+//!    the active particles and their inactive neighbours (the limiter's
+//!    lists), forces for the active particles only
 //!    ([`hydrokit_sph::compute_density_active`],
-//!    [`hydrokit_sph::compute_forces_active`]; P and c for everyone);
+//!    [`hydrokit_sph::compute_forces_active`]; P and c for everyone), so an
+//!    active particle's force sees its neighbours' ρ_j, h_j and f_j at the
+//!    current positions, as the global step does;
 //!    closing half-kicks and new bins for the active ones; the neighbour
 //!    limiter, which may shorten the new steps and wake up running ones;
 //!    the active particles' opening half-kicks; and for each woken
@@ -216,6 +219,11 @@ struct Block<const D: usize> {
     dt_crit: Vec<f64>,
     /// The active particles of the sub-step.
     active: Vec<usize>,
+    /// The active particles and their inactive limiter-list neighbours:
+    /// the particles whose density is evaluated at the sub-step.
+    refresh: Vec<usize>,
+    /// Membership marks of `refresh`.
+    marked: Vec<bool>,
     /// Verlet lists of the limiter (CSR: `start[i]..start[i+1]`).
     start: Vec<usize>,
     list: Vec<u32>,
@@ -375,8 +383,15 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
     }
 
     /// [`Self::evaluate`] for the active particles of a block sub-step at
-    /// `time`; the others keep their ρ, h, forces (P and c are new for all).
-    fn evaluate_active(&mut self, active: &[usize], time: f64) -> Result<(), SimError> {
+    /// `time`: density for the particles of `refresh` (the active ones
+    /// and their neighbours), forces for the `active` ones; the others
+    /// keep their ρ, h and forces (P and c are new for all).
+    fn evaluate_active(
+        &mut self,
+        active: &[usize],
+        refresh: &[usize],
+        time: f64,
+    ) -> Result<(), SimError> {
         let step = self.steps;
         compute_density_active(
             &self.kernel,
@@ -384,7 +399,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             &mut self.particles,
             &self.density,
             &mut self.cache,
-            active,
+            refresh,
         )
         .map_err(|e| physics_error(step, time, e))?;
         self.counts.density += 1;
@@ -557,7 +572,36 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             self.counts.drifts += 1;
             sched.active_into(&mut b.active);
             let active = std::mem::take(&mut b.active);
-            self.evaluate_active(&active, time)?;
+            // The active particles' forces need the density, h and f of
+            // every neighbour at the current positions. A neighbour's
+            // stale values (from its last kick) are a first-order error:
+            // on the 2-D Sedov blast the energy error then fell only as
+            // CFL^0.7 and stayed at -2.7e-3 at C = 0.3, 64^2. Predicting
+            // them from ∇·v (as GADGET-2 drifts inactive particles) misses
+            // the onset of compression at an arriving shock (+3.3e-3,
+            // order 1.5); evaluating them restores order 2.
+            b.marked.resize(n, false);
+            b.refresh.clear();
+            for &i in &active {
+                if !b.marked[i] {
+                    b.marked[i] = true;
+                    b.refresh.push(i);
+                }
+                for &j in &b.list[b.start[i]..b.start[i + 1]] {
+                    let j = j as usize;
+                    if !b.marked[j] {
+                        b.marked[j] = true;
+                        b.refresh.push(j);
+                    }
+                }
+            }
+            for &i in &b.refresh {
+                b.marked[i] = false;
+            }
+            let refresh = std::mem::take(&mut b.refresh);
+            let evaluated = self.evaluate_active(&active, &refresh, time);
+            b.refresh = refresh;
+            evaluated?;
             self.counts.sub_steps += 1;
             // Closing half-kicks and new bins of the active particles.
             for &i in &active {
