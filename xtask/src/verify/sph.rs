@@ -22,7 +22,7 @@ pub fn register(cases: &mut Vec<Box<dyn Runnable>>) {
     )));
     cases.push(Box::new(Simple::new(
         "sph/sedov-2d",
-        &[SEDOV_RADIUS, SEDOV_ENERGY],
+        &[SEDOV_RADIUS, SEDOV_ENERGY, SEDOV_ENERGY_ORDER],
         sedov_2d,
     )));
     cases.push(Box::new(Simple::full_only(
@@ -82,6 +82,21 @@ const SEDOV_ENERGY: Tol = Tol::new(
     Threshold::AtMost(1e-3),
     "issue: leapfrog with viscous heating to 1e-3",
 );
+const SEDOV_ENERGY_ORDER: Tol = Tol::new(
+    "order in C of the energy error, C = 0.2 -> 0.1, 64^2, global and block timesteps",
+    Threshold::AtLeast(1.7),
+    "leapfrog is O(dt^2); stale neighbour densities in block steps gave 0.6-0.9",
+);
+/// The Courant numbers of the Sedov runs judged on energy. The leapfrog's
+/// energy error is O(C²) and grows with resolution at fixed C (2-D,
+/// global steps, C = 0.3: 7.5e-4, 9.7e-4, 1.2e-3 at 64², 128², 256²;
+/// C = 0.2: 4.1e-4 at 128², 5.2e-4 at 256²). With block timesteps every
+/// particle steps at its own limit rather than the hottest particle's,
+/// which triples the 2-D error at equal C (3.1e-3 at 128², C = 0.3;
+/// 1.06e-3 at 0.2; 5.8e-4 at 0.15). 3-D at 32³–48³ is within 3e-4 at the
+/// scene's C = 0.3 in both modes.
+const SEDOV_CFL_2D_GLOBAL: f64 = 0.2;
+const SEDOV_CFL_2D_BLOCK: f64 = 0.15;
 const BALSARA: Tol = Tol::new(
     "L1 v_phi with / without the Balsara switch",
     Threshold::AtMost(1.0),
@@ -333,14 +348,26 @@ struct SedovRun {
     energy: f64,
     steps: u64,
     force_evaluations: u64,
+    wall_seconds: f64,
+    /// The Courant number the run used.
+    cfl: f64,
     profile: Vec<(f64, f64)>,
     exact: Vec<(f64, f64)>,
 }
 
-fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<SedovRun, String> {
+fn sedov_run(
+    name: &str,
+    n: usize,
+    block: bool,
+    cfl: Option<f64>,
+    half_peak: bool,
+) -> Result<SedovRun, String> {
     let mut sets = vec![format!("initial.resolution={n}")];
     if block {
         sets.push("numerics.block_timesteps=true".into());
+    }
+    if let Some(c) = cfl {
+        sets.push(format!("numerics.cfl={c}"));
     }
     let sc = scene(name, &sets)?;
     let start = build(&sc).map_err(|e| e.to_string())?;
@@ -356,7 +383,9 @@ fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<Sedov
     };
     let r0 = radii(&start.columns());
     drop(start);
+    let clock = std::time::Instant::now();
     let sim = drive(&sc, |_| {})?;
+    let wall_seconds = clock.elapsed().as_secs_f64();
     let cols = sim.columns();
     let (m, rho) = (column(&cols, "m"), column(&cols, "rho"));
     let r = radii(&cols);
@@ -424,9 +453,25 @@ fn sedov_run(name: &str, n: usize, block: bool, half_peak: bool) -> Result<Sedov
         energy: ((sim.conserved().energy - initial) / initial).abs(),
         steps: sim.steps(),
         force_evaluations: stage("particle-force-evaluations"),
+        wall_seconds,
+        cfl: sc.numerics.cfl.unwrap_or(0.3),
         profile: prof,
         exact,
     })
+}
+
+/// |relative energy change| of the 2-D blast at `n`² particles and
+/// Courant number `cfl`.
+fn sedov_energy(n: usize, block: bool, cfl: f64) -> Result<f64, String> {
+    let sets = [
+        format!("initial.resolution={n}"),
+        format!("numerics.block_timesteps={block}"),
+        format!("numerics.cfl={cfl}"),
+    ];
+    let sc = scene("sedov", &sets)?;
+    let initial = build(&sc).map_err(|e| e.to_string())?.conserved().energy;
+    let sim = drive(&sc, |_| {})?;
+    Ok(((sim.conserved().energy - initial) / initial).abs())
 }
 
 fn sedov_figures(label: &str, dims: &str, t: f64, run: &SedovRun, mode: &str) -> Vec<Figure> {
@@ -461,18 +506,30 @@ fn sedov_figures(label: &str, dims: &str, t: f64, run: &SedovRun, mode: &str) ->
 
 /// The block-timestep run against the global one: its own figures and
 /// the ratio of particle-force evaluations.
-fn block_figures(
-    label: &str,
-    dims: &str,
-    t: f64,
-    global: &SedovRun,
-    block: &SedovRun,
-) -> Vec<Figure> {
-    let mut f = sedov_figures(label, dims, t, block, "block timesteps");
+fn block_figures(label: &str, dims: &str, t: f64, [global, block]: [&SedovRun; 2]) -> Vec<Figure> {
+    let (c_global, c_block) = (global.cfl, block.cfl);
+    let mut f = sedov_figures(
+        label,
+        dims,
+        t,
+        block,
+        &format!("block timesteps, C = {c_block}"),
+    );
+    f.push(SEDOV_ENERGY.figure(
+        format!("{label}, global timesteps, C = {c_global}: |energy relative change|"),
+        global.energy,
+    ));
     f.push(Figure::report(
-        format!("{label}: particle-force evaluations, block / global timesteps"),
+        format!(
+            "{label}: particle-force evaluations, block (C = {c_block}) / global (C = {c_global})"
+        ),
         block.force_evaluations as f64 / global.force_evaluations.max(1) as f64,
         "counted by the pipeline; the saving block timesteps buy",
+    ));
+    f.push(Figure::report(
+        format!("{label}: wall time, block (C = {c_block}) / global (C = {c_global})"),
+        block.wall_seconds / global.wall_seconds,
+        "same machine, same run of verify; both conserve energy to 1e-3",
     ));
     f
 }
@@ -513,44 +570,72 @@ fn sedov_2d(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
         Mode::Quick => 128,
         Mode::Full => 256,
     };
-    let global = sedov_run("sedov", n, false, false)?;
+    let c = SEDOV_CFL_2D_GLOBAL;
+    let global = sedov_run("sedov", n, false, Some(c), false)?;
     extras.plots.push(sedov_plot(
         "sph-sedov-2d-profile.svg",
         &format!("Sedov blast with SPH, 2-D, {n}^2 particles, t = 0.05"),
         &[("global timesteps", &global)],
     ));
-    Ok(sedov_figures(
+    let mut figures = sedov_figures(
         "2-D",
         &format!("{n}^2"),
         0.05,
         &global,
-        "global timesteps",
-    ))
+        &format!("global timesteps, C = {c}"),
+    );
+    // The energy error's order in the Courant number, at 64² where the
+    // four runs are cheap: a first-order term (an inconsistency, such as
+    // forces from stale neighbour densities) shows here before it shows
+    // in the 1e-3 bound.
+    for (block, mode) in [(false, "global"), (true, "block")] {
+        let e: Vec<f64> = [0.2, 0.1]
+            .iter()
+            .map(|&c| sedov_energy(64, block, c))
+            .collect::<Result<_, _>>()?;
+        figures.push(Figure::report(
+            format!("2-D, {mode} timesteps, 64^2: |energy relative change| at C = 0.2"),
+            e[0],
+            "the leapfrog's O(C^2) error",
+        ));
+        figures.push(SEDOV_ENERGY_ORDER.figure(
+            format!("2-D, {mode} timesteps, 64^2: order in C of |energy change|, C = 0.2 -> 0.1"),
+            (e[0] / e[1]).log2(),
+        ));
+    }
+    Ok(figures)
 }
 
 /// Block timesteps on the Sedov blasts (full run only: two runs each).
 fn sedov_block(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
     let mut figures = Vec::new();
-    for (label, name, n, t, half_peak) in [
-        ("2-D", "sedov", 128, 0.05, false),
-        ("3-D", "sedov-3d", 32, 0.03, true),
+    for (label, name, n, t, cfl, half_peak) in [
+        (
+            "2-D",
+            "sedov",
+            128,
+            0.05,
+            [Some(SEDOV_CFL_2D_GLOBAL), Some(SEDOV_CFL_2D_BLOCK)],
+            false,
+        ),
+        ("3-D", "sedov-3d", 32, 0.03, [None, None], true),
     ] {
         let dims = format!("{n}^{}", &label[..1]);
-        let global = sedov_run(name, n, false, half_peak)?;
-        let block = sedov_run(name, n, true, half_peak)?;
+        let global = sedov_run(name, n, false, cfl[0], half_peak)?;
+        let block = sedov_run(name, n, true, cfl[1], half_peak)?;
         extras.plots.push(sedov_plot(
             &format!("sph-sedov-block-{}.svg", &label[..1]),
             &format!("Sedov blast with SPH, {label}, {dims} particles, t = {t}"),
             &[("global timesteps", &global), ("block timesteps", &block)],
         ));
-        figures.extend(block_figures(label, &dims, t, &global, &block));
+        figures.extend(block_figures(label, &dims, t, [&global, &block]));
     }
     Ok(figures)
 }
 
 fn sedov_3d(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
     let n = 48;
-    let global = sedov_run("sedov-3d", n, false, true)?;
+    let global = sedov_run("sedov-3d", n, false, None, true)?;
     extras.plots.push(sedov_plot(
         "sph-sedov-3d-profile.svg",
         &format!("Sedov blast with SPH, 3-D, {n}^3 particles, t = 0.03"),
