@@ -194,10 +194,9 @@ fn box_from_array<const D: usize>(state: &SimState, key: &str) -> Result<SimBox<
 
 /// Δt_max offered by [`Simulation::dt`] in block mode is at most
 /// 2^`CAP_BIN` times the smallest particle step.
-/// Deeper hierarchies save more force evaluations but conserve energy
-/// less well: on the 2-D Sedov test (`tests/block.rs`), 2^3 gives a
-/// relative energy change of −5e-4 at 24% of the global step's force
-/// evaluations, 2^6 gives 1.4e-3 at 21%.
+/// Deeper hierarchies save few more force evaluations (on the 2-D Sedov
+/// test of `tests/block.rs`, 24% of the global step's at 2^3, 21% at
+/// 2^6) while each big step re-lists and re-bins every particle.
 const CAP_BIN: u32 = 3;
 /// Bins the scheduler keeps below 2^-`CAP_BIN` Δt_max, for criteria that
 /// fall within a big step.
