@@ -16,6 +16,9 @@ use std::time::Instant;
 
 use hydrokit::output::{plot_svg, Curve, Panel, Scale, Style};
 
+/// The diagrams `--only` can pick.
+const DIAGRAMS: [&str; 3] = ["sod", "sedov", "sedov-3d"];
+
 /// Options of `cargo xtask bench`.
 #[derive(Debug, Default)]
 pub struct Options {
@@ -31,7 +34,15 @@ impl Options {
         while let Some(a) = it.next() {
             match a.as_str() {
                 "--quick" => o.quick = true,
-                "--only" => o.only = Some(it.next().ok_or("--only needs sod or sedov")?.clone()),
+                "--only" => {
+                    let d = it.next().ok_or("--only needs sod, sedov or sedov-3d")?;
+                    if !DIAGRAMS.contains(&d.as_str()) {
+                        return Err(format!(
+                            "--only {d}: no such diagram (sod, sedov or sedov-3d)"
+                        ));
+                    }
+                    o.only = Some(d.clone());
+                }
                 other => return Err(format!("unknown argument `{other}`")),
             }
         }
@@ -208,6 +219,17 @@ fn sedov_methods(quick: bool) -> Vec<Method> {
         sets: vec!["numerics.block_timesteps=true".into()],
         resolutions: sph_n.clone(),
     });
+    // The Courant number block timesteps need to conserve energy to 1e-3
+    // on this blast (verify's sph/sedov-block-timesteps).
+    v.push(Method {
+        label: "SPH m4, block timesteps, C = 0.15".into(),
+        scene: "sedov",
+        sets: vec![
+            "numerics.block_timesteps=true".into(),
+            "numerics.cfl=0.15".into(),
+        ],
+        resolutions: sph_n.clone(),
+    });
     v.push(Method {
         label: "mesh hllc plm-mc van-leer".into(),
         scene: "sedov-mesh",
@@ -215,6 +237,30 @@ fn sedov_methods(quick: bool) -> Vec<Method> {
         resolutions: mesh_n,
     });
     v
+}
+
+/// The 3-D blast with SPH, global against block timesteps (both conserve
+/// energy to 3e-4 at C = 0.3 in 3-D).
+fn sedov_3d_methods(quick: bool) -> Vec<Method> {
+    let n: Vec<usize> = if quick {
+        vec![16, 24]
+    } else {
+        vec![16, 24, 32, 40]
+    };
+    vec![
+        Method {
+            label: "SPH m4, global timesteps".into(),
+            scene: "sedov-3d",
+            sets: vec![],
+            resolutions: n.clone(),
+        },
+        Method {
+            label: "SPH m4, block timesteps".into(),
+            scene: "sedov-3d",
+            sets: vec!["numerics.block_timesteps=true".into()],
+            resolutions: n,
+        },
+    ]
 }
 
 fn diagram(
@@ -325,6 +371,22 @@ pub fn main(opts: &Options) -> ExitCode {
             }
         }
     }
+    if want("sedov-3d") {
+        match diagram(
+            dir,
+            "sedov-3d",
+            "Sedov 3-D with SPH: L1(ρ) against wall time",
+            &sedov_3d_methods(opts.quick),
+            repeats,
+            &[1.5e-1, 1.1e-1],
+        ) {
+            Ok(s) => report.push_str(&s),
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
     println!(
         "threads: {}\n{report}",
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -361,6 +423,7 @@ mod tests {
         let o = Options::parse(&["--quick".into(), "--only".into(), "sod".into()]).unwrap();
         assert!(o.quick && o.only.as_deref() == Some("sod"));
         assert!(Options::parse(&["--only".into()]).is_err());
+        assert!(Options::parse(&["--only".into(), "sedov3d".into()]).is_err());
         assert!(Options::parse(&["--x".into()]).is_err());
     }
 }

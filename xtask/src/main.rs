@@ -21,7 +21,7 @@ usage: cargo xtask verify [--quick] [--case NAME]... [--list] [--tolerances]
 
 Writes the table to stdout and target/verify/report.md with SVG plots.
 
-usage: cargo xtask bench [--quick] [--only sod|sedov]
+usage: cargo xtask bench [--quick] [--only sod|sedov|sedov-3d]
 
   work-precision diagrams (wall time against L1 error) of Sod and the 2-D
   Sedov blast; CSV and SVG in target/bench/, the cheapest methods on stdout";
