@@ -267,3 +267,40 @@ fn profile_satisfies_euler() {
         }
     }
 }
+
+/// The profile holds the swept-up mass: ∫ρ dV over the blast equals
+/// ρ0 V(R) to 1e-6 for every geometry (the density profile is checked by
+/// the energy integral only through ρv²; this checks ρ itself, which the
+/// Lagrangian shock radius of `cargo xtask verify` integrates).
+#[test]
+fn mass_integral_is_the_swept_up_mass() {
+    for d in 1..=3 {
+        for gamma in [1.4, 5.0 / 3.0] {
+            let s = Sedov::new(d, gamma, 1.0, 1.0).unwrap();
+            let t = 0.03;
+            let big_r = s.shock_radius(t).unwrap();
+            let sigma = [2.0, 2.0 * PI, 4.0 * PI][d - 1];
+            let mass = common::integrate(
+                |r| s.profile(r, t).unwrap().rho * sigma * r.powi(d as i32 - 1),
+                0.0,
+                big_r,
+                400,
+                16,
+            );
+            let swept = sigma * big_r.powi(d as i32) / d as f64;
+            let moment = common::integrate(
+                |r| (s.profile(r, t).unwrap().rho - 1.0) * r * sigma * r.powi(d as i32 - 1),
+                0.0,
+                big_r,
+                400,
+                16,
+            ) / big_r.powi(d as i32 + 1);
+            println!("d = {d}, gamma = {gamma:.4}: mass / swept-up = {:.9}, moment / R^(d+1) = {moment:.6}", mass / swept);
+            assert!(
+                (mass / swept - 1.0).abs() < 1e-6,
+                "d {d} gamma {gamma}: {}",
+                mass / swept
+            );
+        }
+    }
+}
