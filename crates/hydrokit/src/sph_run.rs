@@ -55,8 +55,9 @@
 //!    synchronised; the Balsara limiter is re-evaluated at every sub-step.
 //!
 //! The limiter's neighbours are Verlet lists: pairs closer than
-//! 1.3 × max(support h_i, support h_j) (the density pass's search radius,
-//! so the cached grid serves both), listed at the start of each big step
+//! 1.3 × max(support h_i, support h_j) (wider than the density pass's
+//! search radius, 1.05 × support, so a grid built for the lists serves the
+//! density pass too), listed at the start of each big step
 //! and listed again within it whenever a particle has drifted more than
 //! 0.15 × the smallest support radius since, so every pair inside the
 //! kernel support stays on the lists.
@@ -200,7 +201,8 @@ const CAP_BIN: u32 = 3;
 /// fall within a big step.
 const SPARE_BINS: u32 = 7;
 /// Search radius of the limiter's Verlet lists in units of the support
-/// radius (the density pass's search margin, so the cached grid serves).
+/// radius: 0.3 of the support covers both particles of a pair drifting
+/// 0.15 × support before a relist.
 const LIST_MARGIN: f64 = 1.3;
 
 /// The per-particle state of block timesteps.
@@ -452,8 +454,9 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         let half_box = (0..D)
             .filter_map(|a| self.simbox.period(a).map(|l| 0.5 * l))
             .fold(f64::INFINITY, f64::min);
-        // The density pass's search radii (same cap, room left for the
-        // grid's skin), so the grid is reused.
+        // The density pass's cap (room left for the grid's skin); the
+        // radii are wider than its search, so the density pass reuses a
+        // grid built here.
         let cap = (half_box - self.cache.skin()).max(0.0) * (1.0 - 1e-9);
         let radii: Vec<f64> =
             p.h.iter()

@@ -61,8 +61,13 @@ pub struct DensityReport {
 }
 
 /// Search radius of the first neighbour gather, in units of the support
-/// radius at the current h: room for h to grow by 30% without a new search.
-const SEARCH_MARGIN: f64 = 1.3;
+/// radius at the current h: room for h to grow by 5% without a new search
+/// (only a particle whose h outgrows it gathers again). Every candidate
+/// costs a kernel evaluation per iteration, so the margin is kept small:
+/// on the 3-D glass bench (`benches/sph_levers.rs`, M4, η = 1.2) 1.05
+/// ran 2.0x faster than 1.3 from converged h and from h off by ±5%, 1.1
+/// 1.7x; 1.0 lost a third of that to second gathers from perturbed h.
+const SEARCH_MARGIN: f64 = 1.05;
 
 /// One candidate neighbour, cached for the h iteration.
 #[derive(Clone, Copy)]
