@@ -233,18 +233,20 @@ fn density_core<K: Kernel<D>, const D: usize>(
         total_iterations: 0,
         mean_neighbours: 0.0,
     };
-    let mut out = Vec::with_capacity(solved.len());
-    for s in solved {
-        let s = s?;
+    // Two passes over the results, not a second buffer: the first finds
+    // the first failure (leaving the particles unchanged) and the report,
+    // the second writes.
+    for s in &solved {
+        let s = s.as_ref().map_err(Clone::clone)?;
         report.max_iterations = report.max_iterations.max(s.iterations);
         report.total_iterations += s.iterations;
         report.mean_neighbours += s.neighbours as f64;
-        out.push(s);
     }
-    if !out.is_empty() {
-        report.mean_neighbours /= out.len() as f64;
+    if !solved.is_empty() {
+        report.mean_neighbours /= solved.len() as f64;
     }
-    for (k, s) in out.into_iter().enumerate() {
+    // Every result is Ok here, so flattening keeps them all, in order.
+    for (k, s) in solved.into_iter().flatten().enumerate() {
         let i = active.map_or(k, |a| a[k]);
         particles.h[i] = s.h;
         particles.rho[i] = s.rho;
