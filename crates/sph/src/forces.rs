@@ -194,21 +194,31 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
 ) -> Result<ForceReport, SphError> {
     eos.validate()?;
     particles.validate()?;
-    let n = particles.len();
-    for i in 0..n {
-        let rho = particles.rho[i];
-        if !(rho.is_finite() && rho > 0.0) {
-            return Err(SphError::InvalidField {
-                particle: i,
-                field: "rho",
-                value: rho,
-                reason: "must be > 0: run compute_density first",
-            });
-        }
-        let p = eos.pressure(particles.formulation, rho, particles.thermal[i]);
-        particles.p[i] = p;
-        particles.c[i] = eos.sound_speed(rho, p);
+    // Checked in order first, so the error names the first bad particle.
+    if let Some(i) = particles
+        .rho
+        .iter()
+        .position(|rho| !(rho.is_finite() && *rho > 0.0))
+    {
+        return Err(SphError::InvalidField {
+            particle: i,
+            field: "rho",
+            value: particles.rho[i],
+            reason: "must be > 0: run compute_density first",
+        });
     }
+    let formulation = particles.formulation;
+    // Parallel: in the entropy form P = A ρ^γ is a powf per particle.
+    particles
+        .p
+        .par_iter_mut()
+        .zip(particles.c.par_iter_mut())
+        .zip(particles.rho.par_iter().zip(particles.thermal.par_iter()))
+        .with_min_len(1024)
+        .for_each(|((p, c), (&rho, &thermal))| {
+            *p = eos.pressure(formulation, rho, thermal);
+            *c = eos.sound_speed(rho, *p);
+        });
     let energy =
         particles.formulation == Formulation::Energy && matches!(eos, Eos::Adiabatic { .. });
     let radii: Vec<f64> = particles.h.iter().map(|&h| K::SUPPORT * h).collect();
