@@ -8,17 +8,26 @@
 //!   lattice in row-major order (x fastest, as the pipeline's initial
 //!   conditions come).
 //! * `density/*`: prototypes of the density + h pass, `ref` being a copy of
-//!   the library's loop: structure-of-arrays candidate buffers (`soa`), a
-//!   tighter search margin (`margin1.2` ... `margin1.0`, the search radius
-//!   in units of the support at the starting h; `ref` has 1.3), trimming the candidate list once
-//!   h is known better (`trim`), from converged h and from h perturbed by
-//!   ±5% (`-perturbed`, which takes several Newton iterations).
+//!   the library's loop before issue 11 (search margin 1.3):
+//!   structure-of-arrays candidate buffers (`soa`), a tighter search margin
+//!   (`margin1.2` ... `margin1.0`, the search radius in units of the
+//!   support at the starting h; the library now uses 1.05), trimming the
+//!   candidate list once h is known better (`trim`), from converged h and
+//!   from h perturbed by ±5% (`-perturbed`, several Newton iterations).
 //! * `forces/*`: prototypes of the force loop, `ref` a copy of the
 //!   library's: a_j = f_j P_j/ρ_j² computed once per particle instead of
 //!   per pair (`a_once`), the neighbour's fields packed in one array of
 //!   structs (`packed`, one bounds check and one cache line per pair),
 //!   and the density pass's candidate lists reused for the force pass
-//!   instead of a second grid query (`reuse`, timed with its density pass).
+//!   instead of a second grid query (`density+forces/reuse`, timed with
+//!   its density pass against `density+forces/ref`).
+//!
+//! Measured (2-core machine shared with other work, ratios to `ref` in the
+//! same run), converged / perturbed h: margin 1.05 1.86x / 2.05x, 1.1
+//! 1.66x / 1.69x, 1.2 1.57x / 1.48x, 1.0 2.04x / 1.46x; `soa` 0.98x /
+//! 1.05x, `trim` (a no-op from converged h, so a gauge of the noise)
+//! 1.10x / 1.01x; `a_once` 0.97x, `packed` 0.90x, `reuse` 1.00x (and 4
+//! bytes per candidate per particle). Only the margin was kept.
 //!
 //! Throughput is neighbour interactions (pairs inside the support) per
 //! second; compare each prototype with its `ref` from the same run.

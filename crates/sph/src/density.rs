@@ -65,8 +65,9 @@ pub struct DensityReport {
 /// (only a particle whose h outgrows it gathers again). Every candidate
 /// costs a kernel evaluation per iteration, so the margin is kept small:
 /// on the 3-D glass bench (`benches/sph_levers.rs`, M4, η = 1.2) 1.05
-/// ran 2.0x faster than 1.3 from converged h and from h off by ±5%, 1.1
-/// 1.7x; 1.0 lost a third of that to second gathers from perturbed h.
+/// ran 1.9x faster than 1.3 from converged h and 2.0x from h off by ±5%
+/// (1.1: 1.7x, 1.7x); 1.0 ran 2.0x from converged h but only 1.5x from
+/// perturbed h, losing the rest to second gathers.
 const SEARCH_MARGIN: f64 = 1.05;
 
 /// One candidate neighbour, cached for the h iteration.
