@@ -61,8 +61,14 @@ pub struct DensityReport {
 }
 
 /// Search radius of the first neighbour gather, in units of the support
-/// radius at the current h: room for h to grow by 30% without a new search.
-const SEARCH_MARGIN: f64 = 1.3;
+/// radius at the current h: room for h to grow by 5% without a new search
+/// (only a particle whose h outgrows it gathers again). Every candidate
+/// costs a kernel evaluation per iteration, so the margin is kept small:
+/// on the 3-D glass bench (`benches/sph_levers.rs`, M4, η = 1.2) 1.05
+/// ran 1.9x faster than 1.3 from converged h and 2.0x from h off by ±5%
+/// (1.1: 1.7x, 1.7x); 1.0 ran 2.0x from converged h but only 1.5x from
+/// perturbed h, losing the rest to second gathers.
+const SEARCH_MARGIN: f64 = 1.05;
 
 /// One candidate neighbour, cached for the h iteration.
 #[derive(Clone, Copy)]
@@ -228,18 +234,20 @@ fn density_core<K: Kernel<D>, const D: usize>(
         total_iterations: 0,
         mean_neighbours: 0.0,
     };
-    let mut out = Vec::with_capacity(solved.len());
-    for s in solved {
-        let s = s?;
+    // Two passes over the results, not a second buffer: the first finds
+    // the first failure (leaving the particles unchanged) and the report,
+    // the second writes.
+    for s in &solved {
+        let s = s.as_ref().map_err(Clone::clone)?;
         report.max_iterations = report.max_iterations.max(s.iterations);
         report.total_iterations += s.iterations;
         report.mean_neighbours += s.neighbours as f64;
-        out.push(s);
     }
-    if !out.is_empty() {
-        report.mean_neighbours /= out.len() as f64;
+    if !solved.is_empty() {
+        report.mean_neighbours /= solved.len() as f64;
     }
-    for (k, s) in out.into_iter().enumerate() {
+    // Every result is Ok here, so flattening keeps them all, in order.
+    for (k, s) in solved.into_iter().flatten().enumerate() {
         let i = active.map_or(k, |a| a[k]);
         particles.h[i] = s.h;
         particles.rho[i] = s.rho;
