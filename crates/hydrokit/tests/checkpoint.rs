@@ -4,6 +4,8 @@
 //! and summary; truncated, corrupted and misfit files are refused with a
 //! typed error naming the file.
 
+mod common;
+use common::scene;
 use hydrokit::checkpoint::{
     self, Checkpoint, CheckpointError, CheckpointEvery, ScheduleError, CHECKPOINT_FILE,
     FORMAT_VERSION, HEADER_LEN,
@@ -15,14 +17,6 @@ use hydrokit::sim::{SimState, Simulation, StateError};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-
-fn scene(name: &str, sets: &[&str]) -> Scene {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Source::resolve(name)
-        .and_then(|s| s.with_overrides(&sets))
-        .and_then(|s| s.scene())
-        .unwrap_or_else(|e| panic!("{name}: {e}"))
-}
 
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hydrokit-ck-{name}-{}", std::process::id()));

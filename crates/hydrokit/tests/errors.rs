@@ -5,19 +5,13 @@
 //! unstable run in `cli.rs`; the scene errors of the parser and the
 //! validator in `scenes.rs`).
 
+mod common;
+use common::scene;
 use hydrokit::checkpoint::CheckpointError;
 use hydrokit::output::OutputError;
 use hydrokit::run::{build, run, RunError, RunOptions};
 use hydrokit::scene::{SceneError, Source};
 use hydrokit::sim::{SimError, SimState, StateError};
-
-fn scene(name: &str, sets: &[&str]) -> hydrokit::scene::Scene {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Source::resolve(name)
-        .and_then(|s| s.with_overrides(&sets))
-        .and_then(|s| s.scene())
-        .unwrap_or_else(|e| panic!("{name}: {e}"))
-}
 
 fn build_error(name: &str, sets: &[&str]) -> SimError {
     match build(&scene(name, sets)) {

@@ -3,24 +3,17 @@
 //! zero velocity everywhere, a vacuum in a Riemann problem, and a timestep
 //! collapsing below the floor (an error naming the particle or cell).
 
+mod common;
+use common::scene;
 use hydrokit::exact::riemann::{solve, Primitive as P1};
 use hydrokit::grid::SimBox;
 use hydrokit::kernel::CubicSpline;
 use hydrokit::run::{run, RunError, RunOptions};
-use hydrokit::scene::{Scene, Source};
 use hydrokit::sim::SimError;
 use hydrokit::sph::{
     compute_density, compute_forces, DensityConfig, Eos, Formulation, Particles, SphError,
 };
 use nalgebra::SVector;
-
-fn scene(name: &str, sets: &[&str]) -> Scene {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Source::resolve(name)
-        .and_then(|s| s.with_overrides(&sets))
-        .and_then(|s| s.scene())
-        .unwrap_or_else(|e| panic!("{name}: {e}"))
-}
 
 fn steps(n: u64) -> RunOptions {
     RunOptions {

@@ -4,17 +4,11 @@
 //! SPH with viscosity and each switch, with and without block timesteps,
 //! and for the mesh.
 
+mod common;
+use common::scene;
 use hydrokit::run::build;
-use hydrokit::scene::{Scene, Source};
+use hydrokit::scene::Scene;
 use hydrokit::sim::SimState;
-
-fn scene(name: &str, sets: &[&str]) -> Scene {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Source::resolve(name)
-        .and_then(|s| s.with_overrides(&sets))
-        .and_then(|s| s.scene())
-        .unwrap_or_else(|e| panic!("{name}: {e}"))
-}
 
 /// The state and output columns after `steps` steps on `threads` threads.
 fn run_on(threads: usize, scene: &Scene, steps: usize) -> (SimState, Vec<(String, Vec<f64>)>) {
