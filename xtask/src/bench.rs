@@ -16,8 +16,34 @@ use std::time::Instant;
 
 use hydrokit::output::{plot_svg, Curve, Panel, Scale, Style};
 
-/// The diagrams `--only` can pick.
-const DIAGRAMS: [&str; 3] = ["sod", "sedov", "sedov-3d"];
+/// Each diagram: the name `--only` picks it by, its title, its methods
+/// (quick or full sweep) and the errors at which methods are compared.
+type Problem = (
+    &'static str,
+    &'static str,
+    fn(bool) -> Vec<Method>,
+    [f64; 2],
+);
+const PROBLEMS: [Problem; 3] = [
+    (
+        "sod",
+        "Sod, t = 0.2: L1(ρ) against wall time",
+        sod_methods,
+        [1e-2, 3e-3],
+    ),
+    (
+        "sedov",
+        "Sedov 2-D: L1(ρ) against wall time",
+        sedov_methods,
+        [1e-1, 7e-2],
+    ),
+    (
+        "sedov-3d",
+        "Sedov 3-D with SPH: L1(ρ) against wall time",
+        sedov_3d_methods,
+        [1.5e-1, 1.1e-1],
+    ),
+];
 
 /// Options of `cargo xtask bench`.
 #[derive(Debug, Default)]
@@ -36,7 +62,7 @@ impl Options {
                 "--quick" => o.quick = true,
                 "--only" => {
                     let d = it.next().ok_or("--only needs sod, sedov or sedov-3d")?;
-                    if !DIAGRAMS.contains(&d.as_str()) {
+                    if !PROBLEMS.iter().any(|p| p.0 == d) {
                         return Err(format!(
                             "--only {d}: no such diagram (sod, sedov or sedov-3d)"
                         ));
@@ -338,48 +364,11 @@ pub fn main(opts: &Options) -> ExitCode {
     let dir = Path::new("target/bench");
     let repeats = if opts.quick { 1 } else { 3 };
     let mut report = String::new();
-    let want = |n: &str| opts.only.as_deref().is_none_or(|o| o == n);
-    if want("sod") {
-        match diagram(
-            dir,
-            "sod",
-            "Sod, t = 0.2: L1(ρ) against wall time",
-            &sod_methods(opts.quick),
-            repeats,
-            &[1e-2, 3e-3],
-        ) {
-            Ok(s) => report.push_str(&s),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::FAILURE;
-            }
+    for (name, title, methods, targets) in PROBLEMS {
+        if opts.only.as_deref().is_some_and(|o| o != name) {
+            continue;
         }
-    }
-    if want("sedov") {
-        match diagram(
-            dir,
-            "sedov",
-            "Sedov 2-D: L1(ρ) against wall time",
-            &sedov_methods(opts.quick),
-            repeats,
-            &[1e-1, 7e-2],
-        ) {
-            Ok(s) => report.push_str(&s),
-            Err(e) => {
-                eprintln!("error: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-    }
-    if want("sedov-3d") {
-        match diagram(
-            dir,
-            "sedov-3d",
-            "Sedov 3-D with SPH: L1(ρ) against wall time",
-            &sedov_3d_methods(opts.quick),
-            repeats,
-            &[1.5e-1, 1.1e-1],
-        ) {
+        match diagram(dir, name, title, &methods(opts.quick), repeats, &targets) {
             Ok(s) => report.push_str(&s),
             Err(e) => {
                 eprintln!("error: {e}");

@@ -24,7 +24,8 @@ Writes the table to stdout and target/verify/report.md with SVG plots.
 usage: cargo xtask bench [--quick] [--only sod|sedov|sedov-3d]
 
   work-precision diagrams (wall time against L1 error) of Sod and the 2-D
-  Sedov blast; CSV and SVG in target/bench/, the cheapest methods on stdout";
+  and 3-D Sedov blasts; CSV and SVG in target/bench/, the cheapest methods
+  on stdout";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
