@@ -74,7 +74,7 @@ use hydrokit_grid::{Axis, GridBuild, GridCache, GridCacheState, SimBox};
 use hydrokit_kernel::{Kernel, KernelKind, KernelVisitor};
 use hydrokit_sph::{
     compute_density_active, compute_density_cached, compute_forces_active, compute_forces_cached,
-    DensityConfig, Eos, Formulation, Particles,
+    DensityConfig, Eos, ForceReport, Formulation, PairTerm, Particles, SphError,
 };
 use hydrokit_time::BlockSteps;
 use hydrokit_viscosity::{AnySwitch, ConfiguredViscosity};
@@ -327,16 +327,44 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         Ok(pipeline)
     }
 
-    /// Density, switch, forces at the current positions and velocities.
+    /// Density, switch, forces at the current positions and velocities,
+    /// for every particle.
     fn evaluate(&mut self) -> Result<(), SimError> {
-        let (step, time) = (self.steps, self.t);
-        compute_density_cached(
+        self.evaluate_set(None, self.t)
+    }
+
+    /// [`Self::evaluate`] for the active particles of a block sub-step at
+    /// `time`: density for the particles of `refresh` (the active ones
+    /// and their neighbours), forces for the `active` ones; the others
+    /// keep their ρ, h and forces (P and c are new for all).
+    fn evaluate_active(
+        &mut self,
+        active: &[usize],
+        refresh: &[usize],
+        time: f64,
+    ) -> Result<(), SimError> {
+        self.evaluate_set(Some((active, refresh)), time)
+    }
+
+    /// The shared pass: every particle when `set` is `None`, else the
+    /// (active, refresh) sets of a block sub-step.
+    fn evaluate_set(
+        &mut self,
+        set: Option<(&[usize], &[usize])>,
+        time: f64,
+    ) -> Result<(), SimError> {
+        let step = self.steps;
+        let (k, b, p, d, c) = (
             &self.kernel,
             &self.simbox,
             &mut self.particles,
             &self.density,
             &mut self.cache,
-        )
+        );
+        match set {
+            None => compute_density_cached(k, b, p, d, c),
+            Some((_, refresh)) => compute_density_active(k, b, p, d, c, refresh),
+        }
         .map_err(|e| physics_error(step, time, e))?;
         self.counts.density += 1;
         if let Some(v) = &mut self.viscosity {
@@ -351,97 +379,40 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
                 self.counts.switch += 1;
             }
         }
+        fn forces<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
+            k: &K,
+            b: &SimBox<D>,
+            eos: &Eos,
+            p: &mut Particles<D>,
+            term: &T,
+            c: &mut GridCache<D>,
+            active: Option<&[usize]>,
+        ) -> Result<ForceReport, SphError> {
+            match active {
+                None => compute_forces_cached(k, b, eos, p, term, c),
+                Some(a) => compute_forces_active(k, b, eos, p, term, c, a),
+            }
+        }
+        let active = set.map(|s| s.0);
+        let (k, b, e, p, c) = (
+            &self.kernel,
+            &self.simbox,
+            &self.eos,
+            &mut self.particles,
+            &mut self.cache,
+        );
         let report = match &self.viscosity {
             Some(v) => {
                 self.counts.viscosity += 1;
-                compute_forces_cached(
-                    &self.kernel,
-                    &self.simbox,
-                    &self.eos,
-                    &mut self.particles,
-                    v,
-                    &mut self.cache,
-                )
+                forces(k, b, e, p, v, c, active)
             }
-            None => compute_forces_cached(
-                &self.kernel,
-                &self.simbox,
-                &self.eos,
-                &mut self.particles,
-                &(),
-                &mut self.cache,
-            ),
+            None => forces(k, b, e, p, &(), c, active),
         }
         .map_err(|e| physics_error(step, time, e))?;
         self.counts.forces += 1;
         let n = self.particles.len() as u64;
-        self.counts.force_evaluations += n;
+        self.counts.force_evaluations += active.map_or(n, |a| a.len() as u64);
         self.counts.global_equivalent += n;
-        if report.energy_equation {
-            self.counts.energy_equation += 1;
-        }
-        Ok(())
-    }
-
-    /// [`Self::evaluate`] for the active particles of a block sub-step at
-    /// `time`: density for the particles of `refresh` (the active ones
-    /// and their neighbours), forces for the `active` ones; the others
-    /// keep their ρ, h and forces (P and c are new for all).
-    fn evaluate_active(
-        &mut self,
-        active: &[usize],
-        refresh: &[usize],
-        time: f64,
-    ) -> Result<(), SimError> {
-        let step = self.steps;
-        compute_density_active(
-            &self.kernel,
-            &self.simbox,
-            &mut self.particles,
-            &self.density,
-            &mut self.cache,
-            refresh,
-        )
-        .map_err(|e| physics_error(step, time, e))?;
-        self.counts.density += 1;
-        if let Some(v) = &mut self.viscosity {
-            if let AnySwitch::Balsara(_) = v.viscosity.switch {
-                let p = &mut self.particles;
-                for i in 0..p.rho.len() {
-                    p.p[i] = self.eos.pressure(p.formulation, p.rho[i], p.thermal[i]);
-                    p.c[i] = self.eos.sound_speed(p.rho[i], p.p[i]);
-                }
-                v.viscosity.switch.update(p);
-                self.counts.switch += 1;
-            }
-        }
-        let report = match &self.viscosity {
-            Some(v) => {
-                self.counts.viscosity += 1;
-                compute_forces_active(
-                    &self.kernel,
-                    &self.simbox,
-                    &self.eos,
-                    &mut self.particles,
-                    v,
-                    &mut self.cache,
-                    active,
-                )
-            }
-            None => compute_forces_active(
-                &self.kernel,
-                &self.simbox,
-                &self.eos,
-                &mut self.particles,
-                &(),
-                &mut self.cache,
-                active,
-            ),
-        }
-        .map_err(|e| physics_error(step, time, e))?;
-        self.counts.forces += 1;
-        self.counts.force_evaluations += active.len() as u64;
-        self.counts.global_equivalent += self.particles.len() as u64;
         if report.energy_equation {
             self.counts.energy_equation += 1;
         }
