@@ -9,6 +9,10 @@ use hydrokit_sph::{Formulation, Pair, PairRates, PairTerm};
 /// v_sig,u = sqrt(|P_i − P_j|/ρ̄_ij). Antisymmetric in i ↔ j, so it conserves
 /// total energy, and it carries heat from hot to cold (r̂·∇W̄ < 0). It acts
 /// on u, so it applies to the energy formulation only (zero otherwise).
+/// Its pair signal speed α_u v_sig,u enters the Courant step, for
+/// receding pairs too: the term diffuses u with a diffusivity of order
+/// α_u v_sig,u h, and a cold particle beside a hot one would otherwise step at
+/// its own tiny sound speed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Conductivity {
     alpha_u: f64,
@@ -37,6 +41,7 @@ impl<const D: usize> PairTerm<D> for Conductivity {
         let du = p.m[j] / rho_ij * self.alpha_u * v_sig * (p.thermal[i] - p.thermal[j]) * f_ij;
         PairRates {
             dthermal_dt: du,
+            signal: self.alpha_u * v_sig,
             ..PairRates::zero()
         }
     }

@@ -306,7 +306,7 @@ impl<const D: usize> PairTerm<D> for ConfiguredViscosity {
                 PairRates {
                     dvdt: v.dvdt,
                     dthermal_dt: v.dthermal_dt + c.dthermal_dt,
-                    signal: v.signal,
+                    signal: v.signal.max(c.signal),
                 }
             }
             None => v,

@@ -399,6 +399,67 @@ fn conductivity_conserves_energy_and_carries_heat_downhill() {
 }
 
 #[test]
+fn conductivity_signal_speed_reaches_the_timestep() {
+    // Gas at rest: no pair approaches, so the viscosity adds no signal
+    // speed and v_sig is c_i. Conduction between a hot and a cold half
+    // still diffuses u at a rate set by v_sig,u = sqrt(|ΔP|/ρ̄); the
+    // timestep must see it, or a cold particle beside a hot one takes
+    // a Courant step of its own tiny sound speed (with block timesteps
+    // the 3-D Sedov blast then gained 7.8 % energy).
+    let mut p = state::<2>(400, 32, Formulation::Energy);
+    for i in 0..p.len() {
+        p.v[i] = SVector::zeros();
+        p.thermal[i] = if p.x[i][0] < 0.0 { 100.0 } else { 1.0 };
+    }
+    let alpha_u = 0.7;
+    let cond = Conductivity::new(alpha_u).unwrap();
+    let visc =
+        Viscosity::new(Monaghan::default(), ConstantAlpha::new(1.0).unwrap(), GAMMA).unwrap();
+    let cfg: ViscosityConfig = toml::from_str(
+        "law = { name = \"monaghan\" }\nswitch = { name = \"constant\", alpha = 1.0 }\nconductivity = 0.7",
+    )
+    .unwrap();
+    let configured = cfg.build(p.len(), GAMMA).unwrap();
+    let mut bare = p.clone();
+    forces(&mut bare, &());
+    let mut only_visc = p.clone();
+    forces(&mut only_visc, &visc);
+    let mut pair = p.clone();
+    forces(&mut pair, &(visc, cond));
+    let mut by_name = p.clone();
+    forces(&mut by_name, &configured);
+    assert_eq!(only_visc.v_sig, bare.v_sig, "no approaching pair");
+    // The largest α_u v_sig,u over each particle's neighbours (brute force).
+    let mut raised = 0;
+    for i in 0..p.len() {
+        let mut expected = bare.c[i];
+        for j in 0..p.len() {
+            let r = (bare.x[i] - bare.x[j]).norm();
+            if j != i && r < 2.0 * bare.h[i].max(bare.h[j]) {
+                let rho = 0.5 * (bare.rho[i] + bare.rho[j]);
+                expected = expected.max(alpha_u * ((bare.p[i] - bare.p[j]).abs() / rho).sqrt());
+            }
+        }
+        assert!(
+            (pair.v_sig[i] - expected).abs() <= 1e-12 * expected,
+            "particle {i}: {} against {expected}",
+            pair.v_sig[i]
+        );
+        if expected > bare.c[i] {
+            raised += 1;
+        }
+    }
+    assert!(
+        raised > 20,
+        "only {raised} particles see the conduction speed"
+    );
+    assert_eq!(
+        by_name.v_sig, pair.v_sig,
+        "the configured term keeps it too"
+    );
+}
+
+#[test]
 fn configured_by_name_equals_the_static_types() {
     let cfg: ViscosityConfig = toml::from_str(
         r#"
