@@ -346,6 +346,8 @@ struct SedovRun {
     crossing_error: f64,
     peak: f64,
     energy: f64,
+    /// Kinetic energy over the similarity solution's.
+    kinetic: f64,
     steps: u64,
     force_evaluations: u64,
     wall_seconds: f64,
@@ -361,8 +363,10 @@ fn sedov_run(
     block: bool,
     cfl: Option<f64>,
     half_peak: bool,
+    extra: &[&str],
 ) -> Result<SedovRun, String> {
     let mut sets = vec![format!("initial.resolution={n}")];
+    sets.extend(extra.iter().map(|s| s.to_string()));
     if block {
         sets.push("numerics.block_timesteps=true".into());
     }
@@ -419,12 +423,24 @@ fn sedov_run(
         2.0 * std::f64::consts::TAU
     };
     let k = 20_000;
-    let mut exact_moved = 0.0;
+    let (mut exact_moved, mut exact_kinetic) = (0.0, 0.0);
     for j in 0..k {
         let rr = (j as f64 + 0.5) / k as f64 * r_exact;
-        let ex = sedov.profile(rr, sc.t_end).map_err(|e| e.to_string())?.rho;
-        exact_moved += (ex - 1.0) * rr * surface * rr.powi(dim as i32 - 1) * r_exact / k as f64;
+        let ex = sedov.profile(rr, sc.t_end).map_err(|e| e.to_string())?;
+        let dv = surface * rr.powi(dim as i32 - 1) * r_exact / k as f64;
+        exact_moved += (ex.rho - 1.0) * rr * dv;
+        exact_kinetic += 0.5 * ex.rho * ex.v * ex.v * dv;
     }
+    let speed2 = |c: &str| column(&cols, c).iter().map(|v| v * v).collect::<Vec<_>>();
+    let (vx2, vy2) = (speed2("vx"), speed2("vy"));
+    let vz2 = if dim == 3 {
+        speed2("vz")
+    } else {
+        vec![0.0; m.len()]
+    };
+    let kinetic: f64 = (0..m.len())
+        .map(|i| 0.5 * m[i] * (vx2[i] + vy2[i] + vz2[i]))
+        .sum();
     let r_lagrangian = r_exact * (moved / exact_moved).powf(1.0 / (dim as f64 + 1.0));
     let exact = (0..=2000)
         .map(|k| {
@@ -451,6 +467,7 @@ fn sedov_run(
         crossing_error: r_shock / r_exact - 1.0,
         peak: peak / ((gamma + 1.0) / (gamma - 1.0)),
         energy: ((sim.conserved().energy - initial) / initial).abs(),
+        kinetic: kinetic / exact_kinetic,
         steps: sim.steps(),
         force_evaluations: stage("particle-force-evaluations"),
         wall_seconds,
@@ -474,14 +491,24 @@ fn sedov_energy(n: usize, block: bool, cfl: f64) -> Result<f64, String> {
     Ok(((sim.conserved().energy - initial) / initial).abs())
 }
 
-fn sedov_figures(label: &str, dims: &str, t: f64, run: &SedovRun, mode: &str) -> Vec<Figure> {
+/// The figures of one blast; `radius_reported` names why its radius is
+/// reported rather than judged, if it is.
+fn sedov_figures(
+    label: &str,
+    dims: &str,
+    t: f64,
+    run: &SedovRun,
+    mode: &str,
+    radius_reported: Option<&'static str>,
+) -> Vec<Figure> {
+    let radius = format!(
+        "{label}, {mode}: R_shock / R(t) - 1, Lagrangian radius, {dims} particles, t = {t}"
+    );
     vec![
-        SEDOV_RADIUS.figure(
-            format!(
-                "{label}, {mode}: R_shock / R(t) - 1, Lagrangian radius, {dims} particles, t = {t}"
-            ),
-            run.radius_error,
-        ),
+        match radius_reported {
+            None => SEDOV_RADIUS.figure(radius, run.radius_error),
+            Some(why) => Figure::report(radius, run.radius_error, why),
+        },
         Figure::report(
             format!("{label}, {mode}: R_shock / R(t) - 1, density crossing"),
             run.crossing_error,
@@ -491,6 +518,11 @@ fn sedov_figures(label: &str, dims: &str, t: f64, run: &SedovRun, mode: &str) ->
             format!("{label}, {mode}: peak density / strong-shock value"),
             run.peak,
             "smoothed over ~2h",
+        ),
+        Figure::report(
+            format!("{label}, {mode}: kinetic energy / Sedov's"),
+            run.kinetic,
+            "how the blast splits its energy; the similarity solution's share",
         ),
         SEDOV_ENERGY.figure(
             format!("{label}, {mode}: |energy relative change|"),
@@ -514,6 +546,7 @@ fn block_figures(label: &str, dims: &str, t: f64, [global, block]: [&SedovRun; 2
         t,
         block,
         &format!("block timesteps, C = {c_block}"),
+        None,
     );
     f.push(SEDOV_ENERGY.figure(
         format!("{label}, global timesteps, C = {c_global}: |energy relative change|"),
@@ -571,7 +604,7 @@ fn sedov_2d(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
         Mode::Full => 256,
     };
     let c = SEDOV_CFL_2D_GLOBAL;
-    let global = sedov_run("sedov", n, false, Some(c), false)?;
+    let global = sedov_run("sedov", n, false, Some(c), false, &[])?;
     extras.plots.push(sedov_plot(
         "sph-sedov-2d-profile.svg",
         &format!("Sedov blast with SPH, 2-D, {n}^2 particles, t = 0.05"),
@@ -583,6 +616,7 @@ fn sedov_2d(mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
         0.05,
         &global,
         &format!("global timesteps, C = {c}"),
+        None,
     );
     // The energy error's order in the Courant number, at 64² where the
     // four runs are cheap: a first-order term (an inconsistency, such as
@@ -621,8 +655,8 @@ fn sedov_block(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> 
         ("3-D", "sedov-3d", 32, 0.03, [None, None], true),
     ] {
         let dims = format!("{n}^{}", &label[..1]);
-        let global = sedov_run(name, n, false, cfl[0], half_peak)?;
-        let block = sedov_run(name, n, true, cfl[1], half_peak)?;
+        let global = sedov_run(name, n, false, cfl[0], half_peak, &[])?;
+        let block = sedov_run(name, n, true, cfl[1], half_peak, &[])?;
         extras.plots.push(sedov_plot(
             &format!("sph-sedov-block-{}.svg", &label[..1]),
             &format!("Sedov blast with SPH, {label}, {dims} particles, t = {t}"),
@@ -633,21 +667,49 @@ fn sedov_block(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> 
     Ok(figures)
 }
 
+/// The 3-D blast is judged in the scene's scheme (entropy formulation, no
+/// conduction). Its radius runs ahead of Sedov's: the deposit's ~33 hot
+/// particles meet cold gas at an entropy contrast of ~1e8, the standard
+/// density estimate gives them their cold neighbours' mass, and their
+/// pressure stays overestimated (64³, t = 0.03: 14.8 against the exact
+/// central 3.5), the startup "pressure blip" of SPH contact
+/// discontinuities. The excess pushes the shell: radial momentum +8 %
+/// over Sedov's from R ≈ 5 spacings on, Lagrangian radius +1.8, +2.1,
+/// +2.0 % at 32³, 48³, 64³. Reported beside it: the energy formulation
+/// with Price's (2008) conductivity α_u = 1 (Phantom's hydro scheme),
+/// which removes most of the blip and brings the Lagrangian radius to
+/// −0.8, −0.0, +0.3 % at 32³, 48³, 64³, but conducts heat ahead of the
+/// shock: kinetic energy 0.82 of Sedov's at 48³ (1.05 without), a lower
+/// peak and a density crossing further out. It is not judged in place
+/// of the plain scheme: better on one figure, worse on three.
+const CONDUCTION_3D: [&str; 2] = [
+    "physics.formulation=\"energy\"",
+    "physics.viscosity.conductivity=1.0",
+];
+
 fn sedov_3d(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> {
     let n = 48;
-    let global = sedov_run("sedov-3d", n, false, None, true)?;
+    let plain = sedov_run("sedov-3d", n, false, None, true, &[])?;
+    let conducting = sedov_run("sedov-3d", n, false, None, true, &CONDUCTION_3D)?;
     extras.plots.push(sedov_plot(
         "sph-sedov-3d-profile.svg",
         &format!("Sedov blast with SPH, 3-D, {n}^3 particles, t = 0.03"),
-        &[("global timesteps", &global)],
+        &[
+            ("entropy formulation", &plain),
+            ("energy formulation, conductivity 1", &conducting),
+        ],
     ));
-    Ok(sedov_figures(
+    let dims = format!("{n}^3");
+    let mut figures = sedov_figures("3-D", &dims, 0.03, &plain, "global timesteps", None);
+    figures.extend(sedov_figures(
         "3-D",
-        &format!("{n}^3"),
+        &dims,
         0.03,
-        &global,
-        "global timesteps",
-    ))
+        &conducting,
+        "global timesteps, energy, conductivity 1",
+        Some("Price (2008) conduction against the deposit's pressure blip; reported"),
+    ));
+    Ok(figures)
 }
 
 fn gresho(mode: Mode, _extras: &mut Extras) -> Result<Vec<Figure>, String> {
