@@ -668,7 +668,7 @@ fn sedov_block(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> 
 }
 
 /// The 3-D blast is judged in the scene's scheme (entropy formulation, no
-/// conduction). Its radius runs ahead of Sedov's: the deposit's ~33 hot
+/// conduction). Its radius runs ahead of Sedov's: the deposit's 32 hot
 /// particles meet cold gas at an entropy contrast of ~1e8, the standard
 /// density estimate gives them their cold neighbours' mass, and their
 /// pressure stays overestimated (64³, t = 0.03: 14.8 against the exact
