@@ -668,20 +668,21 @@ fn sedov_block(_mode: Mode, extras: &mut Extras) -> Result<Vec<Figure>, String> 
 }
 
 /// The 3-D blast is judged in the scene's scheme (entropy formulation, no
-/// conduction). Its radius runs ahead of Sedov's: the deposit's 32 hot
-/// particles meet cold gas at an entropy contrast of ~1e8, the standard
-/// density estimate gives them their cold neighbours' mass, and their
-/// pressure stays overestimated (64³, t = 0.03: 14.8 against the exact
-/// central 3.5), the startup "pressure blip" of SPH contact
-/// discontinuities. The excess pushes the shell: radial momentum +8 %
-/// over Sedov's from R ≈ 5 spacings on, Lagrangian radius +1.8, +2.1,
-/// +2.0 % at 32³, 48³, 64³. Reported beside it: the energy formulation
-/// with Price's (2008) conductivity α_u = 1 (Phantom's hydro scheme),
-/// which removes most of the blip and brings the Lagrangian radius to
+/// conduction). Its radius runs ahead of Sedov's (+1.8, +2.1, +2.0 % at
+/// 32³, 48³, 64³) with the radial momentum 8 % above Sedov's from R ≈ 5
+/// spacings on. Leading suspect, not proven: the startup "pressure blip"
+/// of SPH contact discontinuities. The deposit's 32 hot particles meet
+/// cold gas at an entropy contrast of ~1e8, their density includes their
+/// cold neighbours' mass, and their pressure stays overestimated (64³,
+/// t = 0.03: 14.8 against the exact central 3.5). Reported beside it: the
+/// energy formulation with Price's (2008) conductivity α_u = 1 (Phantom's
+/// hydro scheme), which lowers that pressure and brings the radius to
 /// −0.8, −0.0, +0.3 % at 32³, 48³, 64³, but conducts heat ahead of the
 /// shock: kinetic energy 0.82 of Sedov's at 48³ (1.05 without), a lower
-/// peak and a density crossing further out. It is not judged in place
-/// of the plain scheme: better on one figure, worse on three.
+/// peak and a density crossing further out. Better on one figure, worse
+/// on the others, so it is not judged in place of the plain scheme. (A
+/// pressure–entropy prototype, branch `pe-sph`, also lowers the central
+/// pressure, to 5.5, but gives +2.4 to +2.7 %.)
 const CONDUCTION_3D: [&str; 2] = [
     "physics.formulation=\"energy\"",
     "physics.viscosity.conductivity=1.0",
