@@ -363,14 +363,20 @@ fn bad_parameters_are_refused() {
     assert!(e.to_string().contains("gamma = 1"), "{e}");
 }
 
+/// Gas at rest, u = `hot` for x < 0 and 1 beyond (energy formulation).
+fn hot_and_cold(seed: u64, hot: f64) -> Particles<2> {
+    let mut p = state::<2>(400, seed, Formulation::Energy);
+    for i in 0..p.len() {
+        p.v[i] = SVector::zeros();
+        p.thermal[i] = if p.x[i][0] < 0.0 { hot } else { 1.0 };
+    }
+    p
+}
+
 #[test]
 fn conductivity_conserves_energy_and_carries_heat_downhill() {
     // A hot and a cold half at similar density: P differs, so v_sig,u > 0.
-    let mut p = state::<2>(400, 31, Formulation::Energy);
-    for i in 0..p.len() {
-        p.v[i] = SVector::zeros();
-        p.thermal[i] = if p.x[i][0] < 0.0 { 2.0 } else { 1.0 };
-    }
+    let mut p = hot_and_cold(31, 2.0);
     forces(&mut p, &());
     let cond = Conductivity::new(1.0).unwrap();
     let (_, du, _) = viscous(&p, &cond);
@@ -406,11 +412,7 @@ fn conductivity_signal_speed_reaches_the_timestep() {
     // timestep must see it, or a cold particle beside a hot one takes
     // a Courant step of its own tiny sound speed (with block timesteps
     // the 3-D Sedov blast then gained 7.8 % energy).
-    let mut p = state::<2>(400, 32, Formulation::Energy);
-    for i in 0..p.len() {
-        p.v[i] = SVector::zeros();
-        p.thermal[i] = if p.x[i][0] < 0.0 { 100.0 } else { 1.0 };
-    }
+    let p = hot_and_cold(32, 100.0);
     let alpha_u = 0.7;
     let cond = Conductivity::new(alpha_u).unwrap();
     let visc =
