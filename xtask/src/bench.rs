@@ -1,6 +1,7 @@
 //! `cargo xtask bench`: work-precision diagrams — wall time against error
-//! — for Sod (1-D) and the Sedov blast (2-D), so a user can pick the
-//! cheapest method for the accuracy they need.
+//! — for Sod (1-D) and the Sedov blast (2-D, 3-D), so a user can pick the
+//! cheapest method for the accuracy they need, and the whole-step speed of
+//! SPH on the uniform box ([`crate::step`], `--only step`).
 //!
 //! Each method is a scene with overrides, run at a sweep of resolutions;
 //! each point is (resolution, wall seconds, L1(ρ) against the exact
@@ -45,6 +46,9 @@ const PROBLEMS: [Problem; 3] = [
     ),
 ];
 
+/// The name `--only` picks the whole-step benchmark by ([`crate::step`]).
+const STEP: &str = "step";
+
 /// Options of `cargo xtask bench`.
 #[derive(Debug, Default)]
 pub struct Options {
@@ -61,10 +65,12 @@ impl Options {
             match a.as_str() {
                 "--quick" => o.quick = true,
                 "--only" => {
-                    let d = it.next().ok_or("--only needs sod, sedov or sedov-3d")?;
-                    if !PROBLEMS.iter().any(|p| p.0 == d) {
+                    let d = it
+                        .next()
+                        .ok_or("--only needs sod, sedov, sedov-3d or step")?;
+                    if d != STEP && !PROBLEMS.iter().any(|p| p.0 == d) {
                         return Err(format!(
-                            "--only {d}: no such diagram (sod, sedov or sedov-3d)"
+                            "--only {d}: no such benchmark (sod, sedov, sedov-3d or step)"
                         ));
                     }
                     o.only = Some(d.clone());
@@ -376,6 +382,15 @@ pub fn main(opts: &Options) -> ExitCode {
             }
         }
     }
+    if opts.only.as_deref().is_none_or(|o| o == STEP) {
+        match crate::step::run(opts.quick) {
+            Ok(s) => report.push_str(&s),
+            Err(e) => {
+                eprintln!("error: step: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
     println!(
         "threads: {}\n{report}",
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -413,6 +428,8 @@ mod tests {
         assert!(o.quick && o.only.as_deref() == Some("sod"));
         assert!(Options::parse(&["--only".into()]).is_err());
         assert!(Options::parse(&["--only".into(), "sedov3d".into()]).is_err());
+        let o = Options::parse(&["--only".into(), "step".into()]).unwrap();
+        assert_eq!(o.only.as_deref(), Some("step"));
         assert!(Options::parse(&["--x".into()]).is_err());
     }
 }

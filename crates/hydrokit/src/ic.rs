@@ -7,7 +7,7 @@
 //! particles whose spacing makes the density jump (Price 2012, §5.1), so no
 //! particle carries a mass discontinuity.
 
-use crate::scene::{Initial, TubeState};
+use crate::scene::{Initial, Lattice, TubeState};
 use hydrokit_exact::gresho::GreshoChan;
 use hydrokit_grid::SimBox;
 use nalgebra::SVector;
@@ -217,6 +217,30 @@ pub fn particles<const D: usize>(
                 m,
                 rho,
                 p: vec![pressure; n],
+                h: vec![eta * dx; n],
+                x,
+                simbox,
+            })
+        }
+        Initial::UniformBox {
+            rho,
+            p,
+            lattice: kind,
+            resolution,
+        } => {
+            let jitter = match kind {
+                Lattice::Cubic => 0.0,
+                Lattice::Jittered => LATTICE_JITTER,
+            };
+            let x = lattice::<D>(resolution, 0.0, 1.0, jitter);
+            let dx = 1.0 / resolution as f64;
+            let simbox = SimBox::periodic([0.0; D], [1.0; D]).map_err(|e| e.to_string())?;
+            let n = x.len();
+            Ok(ParticleSetup {
+                v: vec![SVector::zeros(); n],
+                m: vec![rho * dx.powi(D as i32); n],
+                rho: vec![rho; n],
+                p: vec![p; n],
                 h: vec![eta * dx; n],
                 x,
                 simbox,

@@ -92,6 +92,19 @@ pub enum Profile {
     Sine,
 }
 
+/// How a uniform region's particles are placed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Lattice {
+    /// A simple cubic lattice, cell centres of the box's `resolution`^d
+    /// cells (SWIFT's `UniformBox` initial conditions).
+    #[default]
+    Cubic,
+    /// The cubic lattice with every point displaced by a deterministic
+    /// pseudo-random 5% of the spacing (as the other built-in scenes use).
+    Jittered,
+}
+
 /// The built-in initial-condition generators and their parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "generator", rename_all = "kebab-case", deny_unknown_fields)]
@@ -167,6 +180,24 @@ pub enum Initial {
         /// Amplitude of the v_y seed.
         #[serde(default = "seed_amplitude")]
         amplitude: f64,
+        /// Particles per axis.
+        resolution: usize,
+    },
+    /// A uniform gas at rest in the periodic unit box [0, 1]^d, as SWIFT's
+    /// `UniformBox` examples set it up: density `rho`, pressure `p`,
+    /// `resolution` equal-mass particles per axis on a `lattice`. Nothing
+    /// should move: the scene measures the speed of a whole step and the
+    /// noise a particle arrangement makes.
+    UniformBox {
+        /// Density.
+        #[serde(default = "one")]
+        rho: f64,
+        /// Pressure.
+        #[serde(default = "one")]
+        p: f64,
+        /// The arrangement of the particles.
+        #[serde(default)]
+        lattice: Lattice,
         /// Particles per axis.
         resolution: usize,
     },
@@ -405,7 +436,7 @@ pub struct Scene {
 }
 
 /// The built-in scenes: (name, TOML), embedded in the binary.
-pub const BUILT_IN: [(&str, &str); 12] = [
+pub const BUILT_IN: [(&str, &str); 13] = [
     ("sod", include_str!("../scenes/sod.toml")),
     ("sod-mesh", include_str!("../scenes/sod-mesh.toml")),
     ("sedov", include_str!("../scenes/sedov.toml")),
@@ -425,6 +456,7 @@ pub const BUILT_IN: [(&str, &str); 12] = [
         "isentropic-compression",
         include_str!("../scenes/isentropic-compression.toml"),
     ),
+    ("uniform-box", include_str!("../scenes/uniform-box.toml")),
     ("advection", include_str!("../scenes/advection.toml")),
     (
         "heat-diffusion",
@@ -821,6 +853,17 @@ impl Scene {
                         return Err(bad(k, v.to_string(), "must be finite"));
                     }
                 }
+            }
+            Initial::UniformBox {
+                rho,
+                p,
+                resolution: r,
+                ..
+            } => {
+                needs_method(Method::Sph, "uniform-box")?;
+                resolution(r)?;
+                positive("initial.rho", rho)?;
+                positive("initial.p", p)?;
             }
             Initial::IsentropicCompression {
                 rho,

@@ -1145,6 +1145,24 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
                     l1,
                 }]
             }
+            Initial::UniformBox { rho, .. } => {
+                // The state should stay uniform: ρ against its initial
+                // value, along x (the noise of the arrangement).
+                let l1 = self.l1(|_| true, |i| p.rho[i], |_| rho);
+                vec![Comparison {
+                    quantity: "rho".into(),
+                    abscissa: "x".into(),
+                    numerical: Series {
+                        x: p.x.iter().map(|x| x[0]).collect(),
+                        y: p.rho.clone(),
+                    },
+                    exact: Series {
+                        x: vec![0.0, 1.0],
+                        y: vec![rho, rho],
+                    },
+                    l1,
+                }]
+            }
             Initial::Gresho { .. } if D == 2 => {
                 let vortex = hydrokit_exact::gresho::GreshoChan::default();
                 let centre = SVector::<f64, D>::from_element(0.5);

@@ -250,3 +250,56 @@ fn the_mesh_kelvin_helmholtz_scene_is_the_mcnally_set_up_and_conserves() {
         assert!((b - a).abs() < 1e-13 * c0.mass, "momentum {a} -> {b}");
     }
 }
+
+/// The uniform box (SWIFT's `UniformBox` set-up) in 1-, 2- and 3-D: a
+/// cubic lattice is an equilibrium, so nothing moves and every density is
+/// the scene's to the kernel's lattice error; the jittered lattice starts
+/// noisy, with forces that move it.
+#[test]
+fn the_uniform_box_stays_uniform_on_a_lattice() {
+    for (dim, side) in [(1usize, 64usize), (2, 16), (3, 8)] {
+        let scene = Source::resolve("uniform-box")
+            .unwrap()
+            .with_overrides(&[
+                format!("dimension={dim}"),
+                format!("initial.resolution={side}"),
+            ])
+            .unwrap()
+            .scene()
+            .unwrap();
+        let mut sim = hydrokit::run::build(&scene).unwrap();
+        assert_eq!(sim.elements(), side.pow(dim as u32), "{dim}-D");
+        for _ in 0..5 {
+            let dt = sim.dt().unwrap();
+            sim.step(dt).unwrap();
+        }
+        let cols = sim.columns();
+        let col = |n: &str| cols.iter().find(|c| c.0 == n).unwrap().1.clone();
+        let rho = col("rho");
+        // M4 at 48 neighbours in 3-D (the same η in 1-D and 2-D): the
+        // lattice sum is within 1% of the continuum density.
+        assert!(rho.iter().all(|r| (r - 2.0).abs() < 2e-2), "{dim}-D rho");
+        let spread = rho.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+            - rho.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(spread < 1e-12, "{dim}-D: rho spread {spread:e}");
+        for axis in ["vx", "vy", "vz"].iter().take(dim) {
+            let v_max = col(axis).iter().map(|v| v.abs()).fold(0.0, f64::max);
+            assert!(v_max < 1e-10, "{dim}-D: max |{axis}| = {v_max:e}");
+        }
+    }
+    let jittered = Source::resolve("uniform-box")
+        .unwrap()
+        .with_overrides(&[
+            "initial.resolution=8".into(),
+            "initial.lattice=\"jittered\"".into(),
+        ])
+        .unwrap()
+        .scene()
+        .unwrap();
+    let sim = hydrokit::run::build(&jittered).unwrap();
+    let cols = sim.columns();
+    let rho = &cols.iter().find(|c| c.0 == "rho").unwrap().1;
+    let spread = rho.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+        - rho.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(spread > 1e-3, "jittered: rho spread {spread:e}");
+}
