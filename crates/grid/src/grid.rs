@@ -128,6 +128,31 @@ impl<const D: usize> ScanBuf<D> {
     }
 }
 
+/// The bounding box and largest radius of every dense cell's particles at
+/// one set of positions and radii (see [`NeighbourGrid::pruned`]). Stored
+/// as f32 rounded outwards, so a box is never smaller than its particles'
+/// and pruning by it never drops a neighbour.
+#[derive(Debug, Clone)]
+struct Bounds<const D: usize> {
+    lo: Vec<[f32; D]>,
+    hi: Vec<[f32; D]>,
+    r_max: Vec<f32>,
+}
+
+#[inline(always)]
+fn round_down_f32(x: f64) -> f32 {
+    let f = x as f32;
+    if (f as f64) > x {
+        f.next_down()
+    } else {
+        f
+    }
+}
+
+/// Most dense cells tested one by one inside a coarser stencil cell; a
+/// coarser cell is scanned whole (as without bounds).
+const MAX_CHILDREN: usize = 64;
+
 /// Most cells per axis in a stencil handled by the table-driven loop:
 /// ⌈2/κ⌉ + 2 for any query at its own level.
 const MAX_SPAN: usize = 8;
@@ -267,8 +292,8 @@ impl<const D: usize> NeighbourGrid<D> {
         // (queries prune the children of their stencil cells with it); keys
         // go finer only where small radii need it, and the sub-keys below
         // the dense level must fit in 31 bits.
-        grid.level_max = wanted.min(level_dense + 31 / D as u32);
-        grid.level_dense = level_dense.min(grid.level_max);
+        grid.level_max = wanted.max(level_dense).min(level_dense + 31 / D as u32);
+        grid.level_dense = level_dense;
         grid.bin(positions, radii);
         Ok(grid)
     }
@@ -676,6 +701,53 @@ impl<const D: usize> NeighbourGrid<D> {
         self.scan_run(p, &loc.shift, lo, hi, positions, limit2, accept)
     }
 
+    /// [`Self::scan`] of a cell coarser than the dense level, one dense
+    /// child at a time: a child whose particles' bounding box lies at
+    /// least sqrt(`cell2(child)`) from the probe (in the cell's image) is
+    /// skipped without a distance evaluation. Cells at or below the dense
+    /// level, and stencils that cover a periodic axis whole, are scanned
+    /// as by [`Self::scan`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn scan_pruned(
+        &self,
+        p: &Probe<D>,
+        loc: &Located<D>,
+        level: u32,
+        positions: &[SVector<f64, D>],
+        bounds: &Bounds<D>,
+        cell2: impl Fn(usize) -> f64,
+        limit2: impl Fn(usize) -> f64,
+        mut accept: impl FnMut(usize, &SVector<f64, D>, f64),
+    ) -> usize {
+        let depth = D as u32 * self.level_dense.saturating_sub(level);
+        if level >= self.level_dense || p.any_full || (1usize << depth) > MAX_CHILDREN {
+            return self.scan(p, loc, level, positions, limit2, accept);
+        }
+        let first = (loc.key << depth) as usize;
+        // The probe in the image of this cell.
+        let x = p.x - loc.shift;
+        let mut evaluated = 0;
+        for k in first..first + (1usize << depth) {
+            let (lo, hi) = (self.offsets[k] as usize, self.offsets[k + 1] as usize);
+            if lo == hi {
+                continue;
+            }
+            let (b_lo, b_hi) = (&bounds.lo[k], &bounds.hi[k]);
+            let mut d2 = 0.0;
+            for a in 0..D {
+                let d = (b_lo[a] as f64 - x[a]).max(x[a] - b_hi[a] as f64).max(0.0);
+                d2 += d * d;
+            }
+            // A hair of slack for the rounding of d2 itself.
+            if d2 * (1.0 - 1e-12) >= cell2(k) {
+                continue;
+            }
+            evaluated += self.scan_run(p, &loc.shift, lo, hi, positions, &limit2, &mut accept);
+        }
+        evaluated
+    }
+
     /// [`Self::scan`] over the run `order[lo..hi]` with image `shift`.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
@@ -713,6 +785,36 @@ impl<const D: usize> NeighbourGrid<D> {
             }
         }
         hi - lo
+    }
+
+    /// Checks a query point and radius of [`NeighbourGrid::gather_point`].
+    fn check_point(&self, point: &SVector<f64, D>, radius: f64) -> Result<(), GridError> {
+        for (axis, value) in point.iter().enumerate() {
+            if !value.is_finite() {
+                return Err(GridError::NonFinitePosition {
+                    particle: usize::MAX,
+                    axis,
+                    value: *value,
+                });
+            }
+        }
+        if !(radius.is_finite() && radius >= 0.0) {
+            return Err(GridError::InvalidRadius {
+                particle: usize::MAX,
+                value: radius,
+            });
+        }
+        for axis in 0..D {
+            if self.period[axis] > 0.0 && radius + self.skin >= 0.5 * self.period[axis] {
+                return Err(GridError::RadiusTooLarge {
+                    particle: usize::MAX,
+                    radius: radius + self.skin,
+                    axis,
+                    half: 0.5 * self.period[axis],
+                });
+            }
+        }
+        Ok(())
     }
 
     fn check_query(&self, positions: &[SVector<f64, D>], radii: &[f64]) -> Result<(), GridError> {
@@ -791,32 +893,8 @@ impl<const D: usize> NeighbourGrid<D> {
                 radii: self.n,
             });
         }
-        for (axis, value) in point.iter().enumerate() {
-            if !value.is_finite() {
-                return Err(GridError::NonFinitePosition {
-                    particle: usize::MAX,
-                    axis,
-                    value: *value,
-                });
-            }
-        }
-        if !(radius.is_finite() && radius >= 0.0) {
-            return Err(GridError::InvalidRadius {
-                particle: usize::MAX,
-                value: radius,
-            });
-        }
-        for axis in 0..D {
-            if self.period[axis] > 0.0 && radius + self.skin >= 0.5 * self.period[axis] {
-                return Err(GridError::RadiusTooLarge {
-                    particle: usize::MAX,
-                    radius: radius + self.skin,
-                    axis,
-                    half: 0.5 * self.period[axis],
-                });
-            }
-        }
-        Ok(self.gather_around(positions, point, radius, f))
+        self.check_point(point, radius)?;
+        Ok(self.gather_around(positions, None, point, radius, f))
     }
 
     #[inline(always)]
@@ -830,14 +908,17 @@ impl<const D: usize> NeighbourGrid<D> {
     where
         F: FnMut(usize, &SVector<f64, D>, f64),
     {
-        self.gather_around(positions, &positions[i], radii[i], f)
+        self.gather_around(positions, None, &positions[i], radii[i], f)
     }
 
-    /// The gather itself: every j closer than `radius` to `point`.
+    /// The gather itself: every j closer than `radius` to `point`; with
+    /// `bounds`, dense cells whose particles all lie beyond `radius` are
+    /// skipped unscanned.
     #[inline(always)]
     fn gather_around<F>(
         &self,
         positions: &[SVector<f64, D>],
+        bounds: Option<&Bounds<D>>,
         point: &SVector<f64, D>,
         radius: f64,
         mut f: F,
@@ -851,7 +932,19 @@ impl<const D: usize> NeighbourGrid<D> {
         let mut evaluated = 0;
         self.for_each_cell(&probe, reach, &st, |loc, _| {
             let mut visit = |j: usize, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
-            evaluated += self.scan(&probe, loc, st.level, positions, |_| r2, &mut visit);
+            evaluated += match bounds {
+                Some(b) => self.scan_pruned(
+                    &probe,
+                    loc,
+                    st.level,
+                    positions,
+                    b,
+                    |_| r2,
+                    |_| r2,
+                    &mut visit,
+                ),
+                None => self.scan(&probe, loc, st.level, positions, |_| r2, &mut visit),
+            };
         });
         evaluated
     }
@@ -872,7 +965,7 @@ impl<const D: usize> NeighbourGrid<D> {
     {
         self.check_query(positions, radii)?;
         self.check_index(i)?;
-        Ok(self.symmetric_unchecked(positions, radii, i, f))
+        Ok(self.symmetric_unchecked(positions, radii, None, i, f))
     }
 
     #[inline]
@@ -880,6 +973,7 @@ impl<const D: usize> NeighbourGrid<D> {
         &self,
         positions: &[SVector<f64, D>],
         radii: &[f64],
+        bounds: Option<&Bounds<D>>,
         i: usize,
         mut f: F,
     ) -> usize
@@ -897,9 +991,19 @@ impl<const D: usize> NeighbourGrid<D> {
                 let r = r_i.max(radii[j]);
                 r * r
             };
-            evaluated += self.scan(&probe, loc, level, positions, limit2, |j, dx, d2| {
-                f(j, dx, d2.sqrt())
-            });
+            let accept = |j, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
+            evaluated += match bounds {
+                Some(b) => {
+                    // A dense cell can hold a symmetric neighbour only
+                    // within max(r_i, its largest radius).
+                    let cell2 = |k: usize| {
+                        let r = r_i.max(b.r_max[k] as f64);
+                        r * r
+                    };
+                    self.scan_pruned(&probe, loc, level, positions, b, cell2, limit2, accept)
+                }
+                None => self.scan(&probe, loc, level, positions, limit2, accept),
+            };
         };
         self.for_each_cell(&probe, top_reach, &st, |loc, unw| {
             self.descend(&probe, reach_i, loc, unw, level, &mut visit);
@@ -939,6 +1043,80 @@ impl<const D: usize> NeighbourGrid<D> {
             let loc = self.locate(p, level + 1, &child);
             self.descend(p, reach_i, &loc, &child, level + 1, visit);
         }
+    }
+
+    /// A view of the grid for many queries at one set of `positions` and
+    /// `radii`: it measures the bounding box and the largest radius of
+    /// every dense cell's particles once (O(N), parallel), so that its
+    /// queries skip the dense cells inside a stencil cell that hold no
+    /// neighbour, instead of testing every particle of the stencil cell.
+    /// The answers are exactly those of [`NeighbourGrid::gather_point`]
+    /// and [`NeighbourGrid::symmetric_one`]; only the order of a
+    /// query's neighbours may differ (it is still fixed by the grid, so
+    /// independent of the thread count).
+    ///
+    /// ```
+    /// use hydrokit_grid::{NeighbourGrid, SimBox};
+    /// use nalgebra::Vector2;
+    ///
+    /// let simbox = SimBox::<2>::periodic([0.0; 2], [1.0; 2])?;
+    /// let x: Vec<Vector2<f64>> = (0..400)
+    ///     .map(|k| Vector2::new((k % 20) as f64 + 0.5, (k / 20) as f64 + 0.5) / 20.0)
+    ///     .collect();
+    /// let r = vec![0.12; x.len()];
+    /// let grid = NeighbourGrid::build(&simbox, &x, &r, 0.02)?;
+    /// let view = grid.pruned(&x, &r)?;
+    /// let (mut plain, mut pruned) = (Vec::new(), Vec::new());
+    /// let tested_plain = grid.symmetric_one(&x, &r, 7, |j, _, _| plain.push(j))?;
+    /// let tested_pruned = view.symmetric_one(7, |j, _, _| pruned.push(j))?;
+    /// plain.sort();
+    /// pruned.sort();
+    /// assert_eq!(plain, pruned);
+    /// assert!(tested_pruned <= tested_plain);
+    /// # Ok::<(), hydrokit_grid::GridError>(())
+    /// ```
+    pub fn pruned<'a>(
+        &'a self,
+        positions: &'a [SVector<f64, D>],
+        radii: &'a [f64],
+    ) -> Result<Pruned<'a, D>, GridError> {
+        self.check_query(positions, radii)?;
+        let n_dense = self.offsets.len() - 1;
+        let mut bounds = Bounds {
+            lo: vec![[0.0; D]; n_dense],
+            hi: vec![[0.0; D]; n_dense],
+            r_max: vec![0.0; n_dense],
+        };
+        bounds
+            .lo
+            .par_iter_mut()
+            .zip(bounds.hi.par_iter_mut())
+            .zip(bounds.r_max.par_iter_mut())
+            .enumerate()
+            .with_min_len(1024)
+            .for_each(|(c, ((lo, hi), r_max))| {
+                let run = &self.order[self.offsets[c] as usize..self.offsets[c + 1] as usize];
+                let mut l = [f64::INFINITY; D];
+                let mut h = [f64::NEG_INFINITY; D];
+                let mut r = 0.0_f64;
+                for &j in run {
+                    let x = &positions[j as usize];
+                    for a in 0..D {
+                        l[a] = l[a].min(x[a]);
+                        h[a] = h[a].max(x[a]);
+                    }
+                    r = r.max(radii[j as usize]);
+                }
+                *lo = l.map(round_down_f32);
+                *hi = h.map(round_up_f32);
+                *r_max = round_up_f32(r);
+            });
+        Ok(Pruned {
+            grid: self,
+            positions,
+            radii,
+            bounds,
+        })
     }
 
     /// Gather over every particle in parallel: `f(i, &mut out[i], j, r_ij,
@@ -1021,12 +1199,59 @@ impl<const D: usize> NeighbourGrid<D> {
             .map(|(i, acc)| {
                 let visit = |j: usize, dx: &SVector<f64, D>, r: f64| f(i, acc, j, dx, r);
                 let evaluated = if SYMMETRIC {
-                    self.symmetric_unchecked(positions, radii, i, visit)
+                    self.symmetric_unchecked(positions, radii, None, i, visit)
                 } else {
                     self.gather_unchecked(positions, radii, i, visit)
                 };
                 evaluated as u64
             })
             .sum())
+    }
+}
+
+/// The grid with the bounding boxes of its dense cells at one set of
+/// positions and radii ([`NeighbourGrid::pruned`]): queries that skip
+/// cells holding no neighbour. It borrows the positions and radii, so they
+/// cannot change under it.
+#[derive(Debug, Clone)]
+pub struct Pruned<'a, const D: usize> {
+    grid: &'a NeighbourGrid<D>,
+    positions: &'a [SVector<f64, D>],
+    radii: &'a [f64],
+    bounds: Bounds<D>,
+}
+
+impl<const D: usize> Pruned<'_, D> {
+    /// [`NeighbourGrid::gather_point`] on the view's positions.
+    pub fn gather_point<F>(
+        &self,
+        point: &SVector<f64, D>,
+        radius: f64,
+        f: F,
+    ) -> Result<usize, GridError>
+    where
+        F: FnMut(usize, &SVector<f64, D>, f64),
+    {
+        self.grid.check_point(point, radius)?;
+        Ok(self
+            .grid
+            .gather_around(self.positions, Some(&self.bounds), point, radius, f))
+    }
+
+    /// [`NeighbourGrid::symmetric_one`] for particle `i` on the view's
+    /// positions and radii.
+    pub fn symmetric_one<F>(&self, i: usize, f: F) -> Result<usize, GridError>
+    where
+        F: FnMut(usize, &SVector<f64, D>, f64),
+    {
+        self.grid.check_index(i)?;
+        Ok(self
+            .grid
+            .symmetric_unchecked(self.positions, self.radii, Some(&self.bounds), i, f))
+    }
+
+    /// Bytes held by the bounding boxes.
+    pub fn bytes(&self) -> usize {
+        (8 * D + 4) * self.bounds.r_max.len()
     }
 }

@@ -61,6 +61,31 @@ fn check<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], s
             }
         }
     }
+    // The pruned view gives the same neighbours in the same order (so
+    // sums over them are the same bits), testing no more candidates.
+    let view = grid.pruned(x, r).unwrap();
+    for i in 0..x.len() {
+        for symmetric in [false, true] {
+            let (mut plain, mut pruned) = (Vec::new(), Vec::new());
+            let (tested_plain, tested_pruned) = if symmetric {
+                (
+                    grid.symmetric_one(x, r, i, |j, dx, d| plain.push((j, *dx, d)))
+                        .unwrap(),
+                    view.symmetric_one(i, |j, dx, d| pruned.push((j, *dx, d)))
+                        .unwrap(),
+                )
+            } else {
+                (
+                    grid.gather_point(x, &x[i], r[i], |j, dx, d| plain.push((j, *dx, d)))
+                        .unwrap(),
+                    view.gather_point(&x[i], r[i], |j, dx, d| pruned.push((j, *dx, d)))
+                        .unwrap(),
+                )
+            };
+            assert_eq!(plain, pruned, "i = {i}, symmetric = {symmetric}");
+            assert!(tested_pruned <= tested_plain);
+        }
+    }
     // The parallel sweeps agree with the single queries.
     let mut counts = vec![0usize; x.len()];
     grid.par_gather(x, r, &mut counts, |_, c, _, _, _| *c += 1)
@@ -222,6 +247,30 @@ fn every_particle_in_one_cell() {
 }
 
 #[test]
+fn a_dense_lattice_on_cell_faces_is_found_by_the_pruned_view_too() {
+    // 16^3 points at k/16, on the faces of the dense cells (1/8 wide),
+    // with ~50 neighbours each: queries scan stencil cells one level
+    // coarser than the dense level, so the pruned view tests children.
+    let side = 16;
+    let pts: Vec<[f64; 3]> = (0..side * side * side)
+        .map(|k| {
+            [
+                (k % side) as f64 / side as f64,
+                ((k / side) % side) as f64 / side as f64,
+                (k / (side * side)) as f64 / side as f64,
+            ]
+        })
+        .collect();
+    let x = to_vecs::<3>(&pts);
+    let r: Vec<f64> = (0..x.len())
+        .map(|k| if k % 7 == 0 { 3.1 } else { 2.25 } / side as f64)
+        .collect();
+    for skin in [0.0, 0.01] {
+        check::<3>(&unit_box([true; 3]), &x, &r, skin);
+    }
+}
+
+#[test]
 fn moved_particles_within_the_skin_are_still_found() {
     // Build at x0, query at x1 = x0 + displacement ≤ skin.
     let mut s = 7u64;
@@ -232,8 +281,10 @@ fn moved_particles_within_the_skin_are_still_found() {
         (s >> 11) as f64 / (1u64 << 53) as f64
     };
     let simbox = SimBox::<3>::periodic([0.0; 3], [1.0; 3]).unwrap();
-    let x0: Vec<SVector<f64, 3>> = (0..400).map(|_| SVector::from_fn(|_, _| next())).collect();
-    let r = vec![0.12; 400];
+    // Dense enough (3000) that queries scan cells coarser than the dense
+    // level, where the pruned view skips children.
+    let x0: Vec<SVector<f64, 3>> = (0..3000).map(|_| SVector::from_fn(|_, _| next())).collect();
+    let r = vec![0.12; 3000];
     let skin = 0.02;
     let grid = NeighbourGrid::build(&simbox, &x0, &r, skin).unwrap();
     let mut x1 = x0.clone();
@@ -242,15 +293,29 @@ fn moved_particles_within_the_skin_are_still_found() {
         *x += dir * skin;
         // Wrapping is the caller's choice; leave some outside the box.
     }
+    // The pruned view measures its boxes at the moved positions (some
+    // outside the periodic box, so dense cells' boxes cross its edges).
+    let view = grid.pruned(&x1, &r).unwrap();
     for i in 0..x1.len() {
-        let mut got = Vec::new();
-        grid.gather_one(&x1, &r, i, |j, _, _| got.push(j)).unwrap();
-        got.sort();
-        let want: Vec<usize> = brute(&simbox, &x1, &r, i, false)
-            .iter()
-            .map(|g| g.0)
-            .collect();
-        assert_eq!(got, want, "i = {i}");
+        for symmetric in [false, true] {
+            let (mut got, mut pruned) = (Vec::new(), Vec::new());
+            if symmetric {
+                grid.symmetric_one(&x1, &r, i, |j, _, _| got.push(j))
+                    .unwrap();
+                view.symmetric_one(i, |j, _, _| pruned.push(j)).unwrap();
+            } else {
+                grid.gather_one(&x1, &r, i, |j, _, _| got.push(j)).unwrap();
+                view.gather_point(&x1[i], r[i], |j, _, _| pruned.push(j))
+                    .unwrap();
+            }
+            assert_eq!(got, pruned, "i = {i}, symmetric = {symmetric}");
+            got.sort();
+            let want: Vec<usize> = brute(&simbox, &x1, &r, i, symmetric)
+                .iter()
+                .map(|g| g.0)
+                .collect();
+            assert_eq!(got, want, "i = {i}, symmetric = {symmetric}");
+        }
     }
 }
 

@@ -81,7 +81,11 @@ fn list_show_and_errors() {
     let out = hydrokit().arg("list").output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.lines().count() == 13, "{text}");
+    assert_eq!(
+        text.lines().count(),
+        hydrokit::scene::BUILT_IN.len() + 1,
+        "{text}"
+    );
     let out = hydrokit().args(["show", "sedov"]).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(text.contains("generator = \"sedov\""));

@@ -2,7 +2,7 @@
 //! the same pass.
 
 use crate::{Particles, SphError};
-use hydrokit_grid::{GridCache, NeighbourGrid, SimBox};
+use hydrokit_grid::{GridCache, Pruned, SimBox};
 use hydrokit_kernel::Kernel;
 use nalgebra::SVector;
 use rayon::prelude::*;
@@ -205,10 +205,11 @@ fn density_core<K: Kernel<D>, const D: usize>(
         .collect();
     let grid = cache.get_wrapping(simbox, &mut particles.x, &search)?;
     let p = &*particles;
+    let grid = grid.pruned(&p.x, &search)?;
     let solve = |buf: &mut Vec<Candidate<D>>, i: usize| {
         solve_one(
             kernel,
-            grid,
+            &grid,
             p,
             &search,
             config,
@@ -261,7 +262,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
 #[allow(clippy::too_many_arguments)]
 fn solve_one<K: Kernel<D>, const D: usize>(
     kernel: &K,
-    grid: &NeighbourGrid<D>,
+    grid: &Pruned<'_, D>,
     p: &Particles<D>,
     search: &[f64],
     config: &DensityConfig,
@@ -275,7 +276,7 @@ fn solve_one<K: Kernel<D>, const D: usize>(
     let mut radius = search[i];
     let gather = |buf: &mut Vec<Candidate<D>>, radius: f64| -> Result<(), SphError> {
         buf.clear();
-        grid.gather_point(&p.x, &p.x[i], radius, |j, dx, r| {
+        grid.gather_point(&p.x[i], radius, |j, dx, r| {
             buf.push(Candidate { j, dx: *dx, r })
         })?;
         Ok(())

@@ -2,7 +2,7 @@
 //! equation, and any extra pair term (artificial viscosity) in one pass.
 
 use crate::{Eos, Formulation, Particles, SphError};
-use hydrokit_grid::{GridCache, NeighbourGrid, SimBox};
+use hydrokit_grid::{GridCache, Pruned, SimBox};
 use hydrokit_kernel::Kernel;
 use nalgebra::SVector;
 use rayon::prelude::*;
@@ -223,10 +223,11 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         particles.formulation == Formulation::Energy && matches!(eos, Eos::Adiabatic { .. });
     let radii: Vec<f64> = particles.h.iter().map(|&h| K::SUPPORT * h).collect();
     let grid = cache.get_wrapping(simbox, &mut particles.x, &radii)?;
+    let grid = grid.pruned(&particles.x, &radii)?;
     let rates: Vec<LoopOut<D>> = if energy {
-        pair_loop::<K, T, D, true>(kernel, grid, particles, &radii, extra, active)
+        pair_loop::<K, T, D, true>(kernel, &grid, particles, extra, active)
     } else {
-        pair_loop::<K, T, D, false>(kernel, grid, particles, &radii, extra, active)
+        pair_loop::<K, T, D, false>(kernel, &grid, particles, extra, active)
     };
     let mut interactions = 0;
     for (k, out) in rates.into_iter().enumerate() {
@@ -253,9 +254,8 @@ struct LoopOut<const D: usize> {
 /// The loop itself, monomorphised on whether the energy equation is needed.
 fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
     kernel: &K,
-    grid: &NeighbourGrid<D>,
+    grid: &Pruned<'_, D>,
     p: &Particles<D>,
-    radii: &[f64],
     extra: &T,
     active: Option<&[usize]>,
 ) -> Vec<LoopOut<D>> {
@@ -268,7 +268,7 @@ fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
         let mut v_sig = p.c[i];
         let mut count = 0u64;
         // The grid has been built from these arrays: the query cannot fail.
-        let _ = grid.symmetric_one(&p.x, radii, i, |j, dx, r| {
+        let _ = grid.symmetric_one(i, |j, dx, r| {
             if j == i {
                 return;
             }
