@@ -407,6 +407,19 @@ impl<const D: usize> NeighbourGrid<D> {
         &self.order
     }
 
+    /// Makes the grid answer for particles renumbered into its cell order
+    /// (particle k is the one it held at `order[k]`): returns the old
+    /// order, the permutation to apply to the caller's arrays, or `None`
+    /// when the order is already the identity. Cells, keys and reaches
+    /// belong to the slots of the order, so only the order changes.
+    pub(crate) fn renumber(&mut self) -> Option<Vec<u32>> {
+        if self.order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+            return None;
+        }
+        let identity = (0..self.n as u32).collect();
+        Some(std::mem::replace(&mut self.order, identity))
+    }
+
     /// `data` permuted into cell order.
     pub fn reorder<T: Clone>(&self, data: &[T]) -> Vec<T> {
         self.order
@@ -727,6 +740,9 @@ impl<const D: usize> NeighbourGrid<D> {
         let first = (loc.key << depth) as usize;
         // The probe in the image of this cell.
         let x = p.x - loc.shift;
+        // Children are consecutive runs of `order`: the kept ones that
+        // touch are scanned as one run, in the order of the whole cell.
+        let (mut start, mut end) = (self.offsets[first] as usize, self.offsets[first] as usize);
         let mut evaluated = 0;
         for k in first..first + (1usize << depth) {
             let (lo, hi) = (self.offsets[k] as usize, self.offsets[k + 1] as usize);
@@ -743,7 +759,17 @@ impl<const D: usize> NeighbourGrid<D> {
             if d2 * (1.0 - 1e-12) >= cell2(k) {
                 continue;
             }
-            evaluated += self.scan_run(p, &loc.shift, lo, hi, positions, &limit2, &mut accept);
+            if lo != end {
+                if end > start {
+                    evaluated +=
+                        self.scan_run(p, &loc.shift, start, end, positions, &limit2, &mut accept);
+                }
+                start = lo;
+            }
+            end = hi;
+        }
+        if end > start {
+            evaluated += self.scan_run(p, &loc.shift, start, end, positions, &limit2, &mut accept);
         }
         evaluated
     }

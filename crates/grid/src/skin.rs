@@ -230,6 +230,49 @@ impl<const D: usize> GridCache<D> {
         self.grid = None;
     }
 
+    /// Renumbers the particles into the held grid's cell (Morton) order,
+    /// so that the pair loops walk memory nearly sequentially: returns the
+    /// permutation `perm` (the particle now numbered k was numbered
+    /// `perm[k]`), after which the held grid and the positions and radii of
+    /// its build use the new numbers. The caller must permute every
+    /// particle array the same way, `new[k] = old[perm[k]]`, before the next
+    /// query. `None` when no grid is held or the numbering is already the
+    /// cell order (then nothing changes).
+    ///
+    /// A grid rebuilt from the renumbered build inputs (as
+    /// [`GridCache::from_state`] does) has the identity order: a
+    /// checkpointed cache comes back already renumbered.
+    ///
+    /// ```
+    /// use hydrokit_grid::{GridCache, SimBox};
+    /// use nalgebra::Vector1;
+    ///
+    /// let simbox = SimBox::<1>::periodic([0.0], [1.0])?;
+    /// let mut x: Vec<Vector1<f64>> = [0.9, 0.1, 0.5, 0.3].map(Vector1::new).to_vec();
+    /// let r = vec![0.25; 4];
+    /// let mut cache = GridCache::new(0.05)?;
+    /// cache.get(&simbox, &x, &r)?;
+    /// let perm = cache.adopt_cell_order().expect("not yet in cell order");
+    /// x = perm.iter().map(|&k| x[k as usize]).collect();
+    /// // Cell by cell ([0, ½) then [½, 1)), the old order inside a cell.
+    /// assert_eq!(x, [0.1, 0.3, 0.9, 0.5].map(Vector1::new).to_vec());
+    /// assert!(cache.adopt_cell_order().is_none());
+    /// // The same grid answers for the renumbered particles.
+    /// let mut found = Vec::new();
+    /// cache.get(&simbox, &x, &r)?.gather_one(&x, &r, 0, |j, _, _| found.push(j))?;
+    /// found.sort();
+    /// assert_eq!(found, [0, 1, 2]); // 0.1 itself, 0.3, and 0.9 across the edge
+    /// assert_eq!(cache.builds(), 1);
+    /// # Ok::<(), hydrokit_grid::GridError>(())
+    /// ```
+    pub fn adopt_cell_order(&mut self) -> Option<Vec<u32>> {
+        let grid = self.grid.as_mut()?;
+        let perm = grid.renumber()?;
+        self.positions = perm.iter().map(|&k| self.positions[k as usize]).collect();
+        self.radii = perm.iter().map(|&k| self.radii[k as usize]).collect();
+        Some(perm)
+    }
+
     /// What [`GridCache::from_state`] needs to rebuild this cache exactly:
     /// the skin, the counters and, when a grid is held, the box, positions
     /// and radii it was built from (for checkpoints; the grid itself is

@@ -8,7 +8,11 @@
 //! [`crate::run::resume`] continues a run to the same final state, bit for
 //! bit, as if it had never stopped.
 //!
-//! # File layout (format version 1)
+//! # File layout (format version 2)
+//!
+//! Version 2 (issue 21): SPH states keep their particles in the neighbour
+//! grid's cell order with each particle's scene number in `ids`; a
+//! version-1 file (scene order, no ids) is refused by its version.
 //!
 //! | bytes   | content                                                   |
 //! |---------|-----------------------------------------------------------|
@@ -40,7 +44,7 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.hkc";
 /// The first 8 bytes of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"HKCHKPT\n";
 /// The format version this build writes and reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Bytes before the payload.
 pub const HEADER_LEN: usize = 24;
 

@@ -245,6 +245,10 @@ pub struct SphPipeline<K: Kernel<D>, const D: usize> {
     cfl: f64,
     thermal_changes: bool,
     particles: Particles<D>,
+    /// Each particle's number in the scene's initial conditions (its
+    /// stable id): the particles are kept in the neighbour grid's cell
+    /// order, and outputs, errors and checkpoints speak of ids.
+    ids: Vec<usize>,
     simbox: SimBox<D>,
     initial: Initial,
     t: f64,
@@ -314,6 +318,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             cfl: scene.numerics.cfl.unwrap_or(0.3),
             thermal_changes,
             particles,
+            ids: (0..n).collect(),
             simbox: setup.simbox,
             initial: scene.initial,
             t: 0.0,
@@ -324,7 +329,116 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             block: scene.numerics.block_timesteps.then(Block::default),
         };
         pipeline.evaluate()?;
+        pipeline.adopt_cell_order();
         Ok(pipeline)
+    }
+
+    /// After a grid build: renumbers the particles (and every per-particle
+    /// state) into the grid's cell order, so the pair loops read their
+    /// neighbours' fields nearly sequentially. The grid answers for the
+    /// new numbering; `ids` keeps each particle's scene number.
+    fn adopt_cell_order(&mut self) {
+        let Some(perm) = self.cache.adopt_cell_order() else {
+            return;
+        };
+        self.particles.permute(&perm);
+        let pick = |v: &[f64]| -> Vec<f64> { perm.iter().map(|&k| v[k as usize]).collect() };
+        self.ids = perm.iter().map(|&k| self.ids[k as usize]).collect();
+        if let Some(v) = &mut self.viscosity {
+            let mut sw = v.viscosity.switch.state();
+            sw.alpha = if sw.alpha.is_empty() {
+                sw.alpha
+            } else {
+                pick(&sw.alpha)
+            };
+            sw.factor = if sw.factor.is_empty() {
+                sw.factor
+            } else {
+                pick(&sw.factor)
+            };
+            sw.previous_div = sw.previous_div.as_deref().map(pick);
+            v.viscosity
+                .switch
+                .set_state(sw)
+                .expect("a permuted state has the particle count");
+        }
+    }
+
+    /// Speaks of particle `i` by its scene number.
+    fn id(&self, i: usize) -> usize {
+        self.ids.get(i).copied().unwrap_or(i)
+    }
+
+    /// A pass's error with its particle named by scene number.
+    fn user_error(&self, e: SphError) -> SphError {
+        use hydrokit_grid::GridError as G;
+        match e {
+            SphError::InvalidField {
+                particle,
+                field,
+                value,
+                reason,
+            } => SphError::InvalidField {
+                particle: self.id(particle),
+                field,
+                value,
+                reason,
+            },
+            SphError::NotConverged {
+                particle,
+                h,
+                rho,
+                residual,
+                iterations,
+            } => SphError::NotConverged {
+                particle: self.id(particle),
+                h,
+                rho,
+                residual,
+                iterations,
+            },
+            SphError::Grid(g) => SphError::Grid(match g {
+                G::NonFinitePosition {
+                    particle,
+                    axis,
+                    value,
+                } => G::NonFinitePosition {
+                    particle: self.id(particle),
+                    axis,
+                    value,
+                },
+                G::OutsidePeriodicBox {
+                    particle,
+                    axis,
+                    value,
+                    lo,
+                    hi,
+                } => G::OutsidePeriodicBox {
+                    particle: self.id(particle),
+                    axis,
+                    value,
+                    lo,
+                    hi,
+                },
+                G::InvalidRadius { particle, value } => G::InvalidRadius {
+                    particle: self.id(particle),
+                    value,
+                },
+                G::RadiusTooLarge {
+                    particle,
+                    radius,
+                    axis,
+                    half,
+                } => G::RadiusTooLarge {
+                    particle: self.id(particle),
+                    radius,
+                    axis,
+                    half,
+                },
+                other => other,
+            }),
+            other => other,
+        }
     }
 
     /// Density, switch, forces at the current positions and velocities,
@@ -361,11 +475,11 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             &self.density,
             &mut self.cache,
         );
-        match set {
+        let density = match set {
             None => compute_density_cached(k, b, p, d, c),
             Some((_, refresh)) => compute_density_active(k, b, p, d, c, refresh),
-        }
-        .map_err(|e| physics_error(step, time, e))?;
+        };
+        density.map_err(|e| physics_error(step, time, self.user_error(e)))?;
         self.counts.density += 1;
         if let Some(v) = &mut self.viscosity {
             if let AnySwitch::Balsara(_) = v.viscosity.switch {
@@ -407,8 +521,8 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
                 forces(k, b, e, p, v, c, active)
             }
             None => forces(k, b, e, p, &(), c, active),
-        }
-        .map_err(|e| physics_error(step, time, e))?;
+        };
+        let report = report.map_err(|e| physics_error(step, time, self.user_error(e)))?;
         self.counts.forces += 1;
         let n = self.particles.len() as u64;
         self.counts.force_evaluations += active.map_or(n, |a| a.len() as u64);
@@ -424,8 +538,10 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
     fn criterion(&self, i: usize) -> Result<f64, SimError> {
         let p = &self.particles;
         let v_sig = p.v_sig[i].max(p.c[i]);
-        hydrokit_time::criteria::sph_courant(self.cfl, p.h[i], v_sig)
-            .map_err(|e| physics_error(self.steps, self.t, format!("particle {i}: {e}")))
+        hydrokit_time::criteria::sph_courant(self.cfl, p.h[i], v_sig).map_err(|e| {
+            let id = self.id(i);
+            physics_error(self.steps, self.t, format!("particle {id}: {e}"))
+        })
     }
 
     /// The limiter's Verlet lists from the current positions and h.
@@ -807,7 +923,7 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
                 }
             }
         }
-        ("particle", best.1)
+        ("particle", self.id(best.1))
     }
 
     fn save_state(&self) -> SimState {
@@ -816,6 +932,8 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
         s.put_scalar("t", self.t);
         s.put_counter("steps", self.steps);
         s.put_counter("particles", p.len() as u64);
+        // The particles in their cell order, with each one's scene number.
+        s.put_array("ids", self.ids.iter().map(|&k| k as f64).collect());
         for (name, value) in self.counts.clone().fields() {
             s.put_counter(&format!("count.{name}"), *value);
         }
@@ -870,6 +988,19 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
             });
         }
         let t = s.time("t")?;
+        let ids = s.array("ids", n)?;
+        let mut seen = vec![false; n];
+        for &id in ids {
+            let k = id as usize;
+            if !(id >= 0.0 && id.fract() == 0.0 && k < n && !seen[k]) {
+                return Err(StateError::Invalid {
+                    key: "ids".into(),
+                    reason: format!("{id} is not a particle number below {n}, or repeats"),
+                });
+            }
+            seen[k] = true;
+        }
+        self.ids = ids.iter().map(|&k| k as usize).collect();
         let p = &mut self.particles;
         p.x = unflatten(s, "x", n)?;
         p.v = unflatten(s, "v", n)?;
@@ -953,7 +1084,7 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
                     step: self.steps,
                     time: self.t,
                     element: "particle",
-                    index,
+                    index: self.id(index),
                     quantity,
                     value,
                 })
@@ -962,6 +1093,7 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
             Ok(()) => {
                 self.t += dt;
                 self.steps += 1;
+                self.adopt_cell_order();
                 Ok(())
             }
             Err(e) => {
@@ -1002,6 +1134,14 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
         ));
         cols.push(("m".into(), p.m.clone()));
         cols.push(("h".into(), p.h.clone()));
+        // In the scene's particle order, whatever the order inside.
+        for (_, col) in &mut cols {
+            let mut user = vec![0.0; n];
+            for (k, &id) in self.ids.iter().enumerate() {
+                user[id] = col[k];
+            }
+            *col = user;
+        }
         cols
     }
 

@@ -721,7 +721,7 @@ fn a_wall_time_schedule_writes_checkpoints_as_the_minutes_pass() {
 }
 
 #[test]
-fn the_format_version_1_layout_is_pinned() {
+fn the_format_version_2_layout_is_pinned() {
     // A fixed checkpoint encodes to fixed bytes. If this fails, the
     // payload layout changed: bump FORMAT_VERSION (old files must then be
     // refused by version, not misread) and update the pinned bytes.
@@ -737,7 +737,7 @@ fn the_format_version_1_layout_is_pinned() {
     };
     let bytes = checkpoint::encode(&ck).unwrap();
     assert_eq!(&bytes[..8], b"HKCHKPT\n");
-    assert_eq!(bytes[8..12], 1u32.to_le_bytes());
+    assert_eq!(bytes[8..12], 2u32.to_le_bytes());
     let len = u64::from_le_bytes(bytes[12..20].try_into().unwrap());
     assert_eq!(len as usize, bytes.len() - HEADER_LEN);
     let hex: String = bytes[HEADER_LEN..]

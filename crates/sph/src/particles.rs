@@ -47,6 +47,30 @@ pub struct Particles<const D: usize> {
 }
 
 impl<const D: usize> Particles<D> {
+    /// Renumbers the particles: the particle numbered k afterwards is the
+    /// one numbered `perm[k]` before (every per-particle field moves with
+    /// it), e.g. into a neighbour grid's cell order. `perm` must be a
+    /// permutation of 0..len.
+    pub fn permute(&mut self, perm: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
+            *v = perm.iter().map(|&k| v[k as usize]).collect();
+        }
+        apply(&mut self.x, perm);
+        apply(&mut self.v, perm);
+        apply(&mut self.m, perm);
+        apply(&mut self.h, perm);
+        apply(&mut self.rho, perm);
+        apply(&mut self.thermal, perm);
+        apply(&mut self.p, perm);
+        apply(&mut self.c, perm);
+        apply(&mut self.f, perm);
+        apply(&mut self.dvdt, perm);
+        apply(&mut self.dthermal_dt, perm);
+        apply(&mut self.div_v, perm);
+        apply(&mut self.curl_v, perm);
+        apply(&mut self.v_sig, perm);
+    }
+
     /// Particles from their state; every value is checked (finite x and v,
     /// m > 0, h > 0, thermal ≥ 0) and an error names the first bad one.
     ///
