@@ -102,3 +102,54 @@ pub enum GridError {
         got: usize,
     },
 }
+
+impl GridError {
+    /// The same error with its particle index passed through `number`
+    /// (for a caller that keeps particles in another order than its
+    /// user's, e.g. the grid's cell order): only the variants that name a
+    /// particle change, and `usize::MAX` (a query point, not a particle)
+    /// is kept.
+    pub fn renumbered(self, number: impl Fn(usize) -> usize) -> Self {
+        let n = |i: usize| if i == usize::MAX { i } else { number(i) };
+        match self {
+            Self::NonFinitePosition {
+                particle,
+                axis,
+                value,
+            } => Self::NonFinitePosition {
+                particle: n(particle),
+                axis,
+                value,
+            },
+            Self::OutsidePeriodicBox {
+                particle,
+                axis,
+                value,
+                lo,
+                hi,
+            } => Self::OutsidePeriodicBox {
+                particle: n(particle),
+                axis,
+                value,
+                lo,
+                hi,
+            },
+            Self::InvalidRadius { particle, value } => Self::InvalidRadius {
+                particle: n(particle),
+                value,
+            },
+            Self::RadiusTooLarge {
+                particle,
+                radius,
+                axis,
+                half,
+            } => Self::RadiusTooLarge {
+                particle: n(particle),
+                radius,
+                axis,
+                half,
+            },
+            other => other,
+        }
+    }
+}

@@ -422,10 +422,7 @@ impl<const D: usize> NeighbourGrid<D> {
 
     /// `data` permuted into cell order.
     pub fn reorder<T: Clone>(&self, data: &[T]) -> Vec<T> {
-        self.order
-            .iter()
-            .map(|&i| data[i as usize].clone())
-            .collect()
+        permuted(data, &self.order)
     }
 
     /// The grid levels in use: (finest, dense-table level).
@@ -1077,9 +1074,9 @@ impl<const D: usize> NeighbourGrid<D> {
     /// queries skip the dense cells inside a stencil cell that hold no
     /// neighbour, instead of testing every particle of the stencil cell.
     /// The answers are exactly those of [`NeighbourGrid::gather_point`]
-    /// and [`NeighbourGrid::symmetric_one`]; only the order of a
-    /// query's neighbours may differ (it is still fixed by the grid, so
-    /// independent of the thread count).
+    /// and [`NeighbourGrid::symmetric_one`], neighbours in the same order
+    /// (the kept children are scanned in the order of the whole cell), so
+    /// a sum over them has the same bits.
     ///
     /// ```
     /// use hydrokit_grid::{NeighbourGrid, SimBox};
@@ -1095,8 +1092,6 @@ impl<const D: usize> NeighbourGrid<D> {
     /// let (mut plain, mut pruned) = (Vec::new(), Vec::new());
     /// let tested_plain = grid.symmetric_one(&x, &r, 7, |j, _, _| plain.push(j))?;
     /// let tested_pruned = view.symmetric_one(7, |j, _, _| pruned.push(j))?;
-    /// plain.sort();
-    /// pruned.sort();
     /// assert_eq!(plain, pruned);
     /// assert!(tested_pruned <= tested_plain);
     /// # Ok::<(), hydrokit_grid::GridError>(())
@@ -1233,6 +1228,13 @@ impl<const D: usize> NeighbourGrid<D> {
             })
             .sum())
     }
+}
+
+/// `data` renumbered by `perm`: entry k of the result is `data[perm[k]]`
+/// (the convention of [`NeighbourGrid::order`] and
+/// [`crate::GridCache::adopt_cell_order`]). `perm` must index `data`.
+pub fn permuted<T: Clone>(data: &[T], perm: &[u32]) -> Vec<T> {
+    perm.iter().map(|&k| data[k as usize].clone()).collect()
 }
 
 /// The grid with the bounding boxes of its dense cells at one set of

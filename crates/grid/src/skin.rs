@@ -253,7 +253,7 @@ impl<const D: usize> GridCache<D> {
     /// let mut cache = GridCache::new(0.05)?;
     /// cache.get(&simbox, &x, &r)?;
     /// let perm = cache.adopt_cell_order().expect("not yet in cell order");
-    /// x = perm.iter().map(|&k| x[k as usize]).collect();
+    /// x = hydrokit_grid::permuted(&x, &perm);
     /// // Cell by cell ([0, ½) then [½, 1)), the old order inside a cell.
     /// assert_eq!(x, [0.1, 0.3, 0.9, 0.5].map(Vector1::new).to_vec());
     /// assert!(cache.adopt_cell_order().is_none());
@@ -268,8 +268,8 @@ impl<const D: usize> GridCache<D> {
     pub fn adopt_cell_order(&mut self) -> Option<Vec<u32>> {
         let grid = self.grid.as_mut()?;
         let perm = grid.renumber()?;
-        self.positions = perm.iter().map(|&k| self.positions[k as usize]).collect();
-        self.radii = perm.iter().map(|&k| self.radii[k as usize]).collect();
+        self.positions = crate::permuted(&self.positions, &perm);
+        self.radii = crate::permuted(&self.radii, &perm);
         Some(perm)
     }
 

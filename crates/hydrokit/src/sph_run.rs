@@ -70,7 +70,7 @@ use crate::scene::{EosKind, Initial, Scene};
 use crate::sim::{Comparison, Conserved, Series, SimError, SimState, Simulation, StateError};
 use hydrokit_exact::riemann::{solve, Primitive as P1};
 use hydrokit_exact::sedov::Sedov;
-use hydrokit_grid::{Axis, GridBuild, GridCache, GridCacheState, SimBox};
+use hydrokit_grid::{permuted, Axis, GridBuild, GridCache, GridCacheState, SimBox};
 use hydrokit_kernel::{Kernel, KernelKind, KernelVisitor};
 use hydrokit_sph::{
     compute_density_active, compute_density_cached, compute_forces_active, compute_forces_cached,
@@ -341,22 +341,17 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         let Some(perm) = self.cache.adopt_cell_order() else {
             return;
         };
-        self.particles.permute(&perm);
-        let pick = |v: &[f64]| -> Vec<f64> { perm.iter().map(|&k| v[k as usize]).collect() };
-        self.ids = perm.iter().map(|&k| self.ids[k as usize]).collect();
+        self.particles
+            .permute(&perm)
+            .expect("the grid's order is a permutation of the particles");
+        self.ids = permuted(&self.ids, &perm);
         if let Some(v) = &mut self.viscosity {
+            // Each array is per particle when present (empty otherwise).
+            let pick = |a: Vec<f64>| if a.is_empty() { a } else { permuted(&a, &perm) };
             let mut sw = v.viscosity.switch.state();
-            sw.alpha = if sw.alpha.is_empty() {
-                sw.alpha
-            } else {
-                pick(&sw.alpha)
-            };
-            sw.factor = if sw.factor.is_empty() {
-                sw.factor
-            } else {
-                pick(&sw.factor)
-            };
-            sw.previous_div = sw.previous_div.as_deref().map(pick);
+            sw.alpha = pick(sw.alpha);
+            sw.factor = pick(sw.factor);
+            sw.previous_div = sw.previous_div.map(pick);
             v.viscosity
                 .switch
                 .set_state(sw)
@@ -371,74 +366,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
 
     /// A pass's error with its particle named by scene number.
     fn user_error(&self, e: SphError) -> SphError {
-        use hydrokit_grid::GridError as G;
-        match e {
-            SphError::InvalidField {
-                particle,
-                field,
-                value,
-                reason,
-            } => SphError::InvalidField {
-                particle: self.id(particle),
-                field,
-                value,
-                reason,
-            },
-            SphError::NotConverged {
-                particle,
-                h,
-                rho,
-                residual,
-                iterations,
-            } => SphError::NotConverged {
-                particle: self.id(particle),
-                h,
-                rho,
-                residual,
-                iterations,
-            },
-            SphError::Grid(g) => SphError::Grid(match g {
-                G::NonFinitePosition {
-                    particle,
-                    axis,
-                    value,
-                } => G::NonFinitePosition {
-                    particle: self.id(particle),
-                    axis,
-                    value,
-                },
-                G::OutsidePeriodicBox {
-                    particle,
-                    axis,
-                    value,
-                    lo,
-                    hi,
-                } => G::OutsidePeriodicBox {
-                    particle: self.id(particle),
-                    axis,
-                    value,
-                    lo,
-                    hi,
-                },
-                G::InvalidRadius { particle, value } => G::InvalidRadius {
-                    particle: self.id(particle),
-                    value,
-                },
-                G::RadiusTooLarge {
-                    particle,
-                    radius,
-                    axis,
-                    half,
-                } => G::RadiusTooLarge {
-                    particle: self.id(particle),
-                    radius,
-                    axis,
-                    half,
-                },
-                other => other,
-            }),
-            other => other,
-        }
+        e.renumbered(|i| self.id(i))
     }
 
     /// Density, switch, forces at the current positions and velocities,

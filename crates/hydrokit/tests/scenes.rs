@@ -303,3 +303,48 @@ fn the_uniform_box_stays_uniform_on_a_lattice() {
         - rho.iter().copied().fold(f64::INFINITY, f64::min);
     assert!(spread > 1e-3, "jittered: rho spread {spread:e}");
 }
+
+/// The pipeline keeps its particles in the neighbour grid's cell order,
+/// but snapshots list them in the scene's order: particle k of the
+/// jittered 2-D lattice is still the k-th lattice point (x fastest), before
+/// and after steps that renumber them.
+#[test]
+fn columns_keep_the_scenes_particle_order() {
+    let side = 16usize;
+    let scene = Source::resolve("uniform-box")
+        .unwrap()
+        .with_overrides(&[
+            "dimension=2".into(),
+            format!("initial.resolution={side}"),
+            "initial.lattice=\"jittered\"".into(),
+        ])
+        .unwrap()
+        .scene()
+        .unwrap();
+    let mut sim = hydrokit::run::build(&scene).unwrap();
+    let dx = 1.0 / side as f64;
+    let check = |sim: &dyn hydrokit::sim::Simulation| {
+        let cols = sim.columns();
+        let col = |n: &str| cols.iter().find(|c| c.0 == n).unwrap().1.clone();
+        let (x, y) = (col("x"), col("y"));
+        for k in 0..side * side {
+            let (ix, iy) = ((k % side) as f64, (k / side) as f64);
+            assert!(
+                (x[k] - (ix + 0.5) * dx).abs() < 0.05 * dx,
+                "x[{k}] = {}",
+                x[k]
+            );
+            assert!(
+                (y[k] - (iy + 0.5) * dx).abs() < 0.05 * dx,
+                "y[{k}] = {}",
+                y[k]
+            );
+        }
+    };
+    check(sim.as_ref());
+    for _ in 0..3 {
+        let dt = sim.dt().unwrap();
+        sim.step(dt).unwrap();
+    }
+    check(sim.as_ref());
+}

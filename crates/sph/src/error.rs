@@ -72,6 +72,42 @@ pub enum SphError {
     Grid(#[from] GridError),
 }
 
+impl SphError {
+    /// The same error with its particle index passed through `number`,
+    /// as [`GridError::renumbered`] (for a pipeline that keeps particles
+    /// in the grid's cell order and names them by their scene number).
+    pub fn renumbered(self, number: impl Fn(usize) -> usize) -> Self {
+        match self {
+            Self::InvalidField {
+                particle,
+                field,
+                value,
+                reason,
+            } => Self::InvalidField {
+                particle: number(particle),
+                field,
+                value,
+                reason,
+            },
+            Self::NotConverged {
+                particle,
+                h,
+                rho,
+                residual,
+                iterations,
+            } => Self::NotConverged {
+                particle: number(particle),
+                h,
+                rho,
+                residual,
+                iterations,
+            },
+            Self::Grid(g) => Self::Grid(g.renumbered(number)),
+            other => other,
+        }
+    }
+}
+
 /// Checks that every entry of `active` is below `n`.
 pub(crate) fn check_active(active: &[usize], n: usize) -> Result<(), SphError> {
     match active.iter().position(|&i| i >= n) {

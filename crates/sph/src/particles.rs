@@ -49,11 +49,32 @@ pub struct Particles<const D: usize> {
 impl<const D: usize> Particles<D> {
     /// Renumbers the particles: the particle numbered k afterwards is the
     /// one numbered `perm[k]` before (every per-particle field moves with
-    /// it), e.g. into a neighbour grid's cell order. `perm` must be a
-    /// permutation of 0..len.
-    pub fn permute(&mut self, perm: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
-            *v = perm.iter().map(|&k| v[k as usize]).collect();
+    /// it), e.g. into a neighbour grid's cell order
+    /// ([`hydrokit_grid::GridCache::adopt_cell_order`]). A `perm` that is
+    /// not a permutation of 0..len is refused and nothing changes.
+    pub fn permute(&mut self, perm: &[u32]) -> Result<(), SphError> {
+        let n = self.len();
+        if perm.len() != n {
+            return Err(SphError::LengthMismatch {
+                field: "perm",
+                expected: n,
+                got: perm.len(),
+            });
+        }
+        let mut seen = vec![false; n];
+        for (position, &k) in perm.iter().enumerate() {
+            let k = k as usize;
+            if k >= n || seen[k] {
+                return Err(SphError::InvalidParameter {
+                    name: "perm",
+                    value: position as f64,
+                    reason: "must be a permutation of 0..len (the value is the position of the first entry out of range or repeated)",
+                });
+            }
+            seen[k] = true;
+        }
+        fn apply<T: Clone>(v: &mut Vec<T>, perm: &[u32]) {
+            *v = hydrokit_grid::permuted(v, perm);
         }
         apply(&mut self.x, perm);
         apply(&mut self.v, perm);
@@ -69,6 +90,7 @@ impl<const D: usize> Particles<D> {
         apply(&mut self.div_v, perm);
         apply(&mut self.curl_v, perm);
         apply(&mut self.v_sig, perm);
+        Ok(())
     }
 
     /// Particles from their state; every value is checked (finite x and v,
@@ -184,5 +206,86 @@ impl<const D: usize> Particles<D> {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector1;
+
+    fn three() -> Particles<1> {
+        let x = [0.5, 0.1, 0.3].map(Vector1::new).to_vec();
+        let v = [1.0, 2.0, 3.0].map(Vector1::new).to_vec();
+        Particles::new(
+            x,
+            v,
+            vec![1.0, 2.0, 3.0],
+            vec![0.1; 3],
+            vec![1.0; 3],
+            Formulation::Energy,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn permute_moves_every_field_with_its_particle() {
+        let mut p = three();
+        p.rho = vec![10.0, 20.0, 30.0];
+        p.permute(&[1, 2, 0]).unwrap();
+        assert_eq!(p.x, [0.1, 0.3, 0.5].map(Vector1::new).to_vec());
+        assert_eq!(p.v, [2.0, 3.0, 1.0].map(Vector1::new).to_vec());
+        assert_eq!(p.m, [2.0, 3.0, 1.0]);
+        assert_eq!(p.rho, [20.0, 30.0, 10.0]);
+    }
+
+    #[test]
+    fn permute_refuses_what_is_not_a_permutation() {
+        let mut p = three();
+        let before = p.clone();
+        let short = p.permute(&[0, 1]).unwrap_err();
+        assert!(
+            short.to_string().contains("perm has 2 entries, expected 3"),
+            "{short}"
+        );
+        let repeat = p.permute(&[0, 1, 1]).unwrap_err();
+        assert!(repeat.to_string().contains("invalid perm = 2"), "{repeat}");
+        let out = p.permute(&[0, 3, 1]).unwrap_err();
+        assert!(out.to_string().contains("invalid perm = 1"), "{out}");
+        assert_eq!(p, before);
+    }
+
+    #[test]
+    fn errors_name_particles_by_the_callers_numbers() {
+        let ids = [7, 8, 9];
+        let e = SphError::InvalidField {
+            particle: 1,
+            field: "rho",
+            value: -1.0,
+            reason: "must be > 0",
+        }
+        .renumbered(|i| ids[i]);
+        assert!(e.to_string().starts_with("particle 8:"), "{e}");
+        let e = SphError::Grid(hydrokit_grid::GridError::RadiusTooLarge {
+            particle: 2,
+            radius: 1.0,
+            axis: 0,
+            half: 0.5,
+        })
+        .renumbered(|i| ids[i]);
+        assert!(e.to_string().contains("particle 9:"), "{e}");
+        // A query point is not a particle: kept as it is.
+        let e = SphError::Grid(hydrokit_grid::GridError::InvalidRadius {
+            particle: usize::MAX,
+            value: -1.0,
+        })
+        .renumbered(|i| ids[i]);
+        assert!(matches!(
+            e,
+            SphError::Grid(hydrokit_grid::GridError::InvalidRadius {
+                particle: usize::MAX,
+                ..
+            })
+        ));
     }
 }
