@@ -79,6 +79,7 @@ use hydrokit_sph::{
 use hydrokit_time::BlockSteps;
 use hydrokit_viscosity::{AnySwitch, ConfiguredViscosity};
 use nalgebra::SVector;
+use rayon::prelude::*;
 
 /// Builds the SPH pipeline of a scene.
 pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
@@ -412,11 +413,16 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         if let Some(v) = &mut self.viscosity {
             if let AnySwitch::Balsara(_) = v.viscosity.switch {
                 // The limiter needs c_i: evaluate the EoS first.
-                let p = &mut self.particles;
-                for i in 0..p.rho.len() {
-                    p.p[i] = self.eos.pressure(p.formulation, p.rho[i], p.thermal[i]);
-                    p.c[i] = self.eos.sound_speed(p.rho[i], p.p[i]);
-                }
+                let (p, eos) = (&mut self.particles, &self.eos);
+                let formulation = p.formulation;
+                p.p.par_iter_mut()
+                    .zip(p.c.par_iter_mut())
+                    .zip(p.rho.par_iter().zip(p.thermal.par_iter()))
+                    .with_min_len(1024)
+                    .for_each(|((pi, ci), (&rho, &thermal))| {
+                        *pi = eos.pressure(formulation, rho, thermal);
+                        *ci = eos.sound_speed(rho, *pi);
+                    });
                 v.viscosity.switch.update(p);
                 self.counts.switch += 1;
             }
@@ -578,13 +584,25 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             // Drift everyone; predict velocities and thermal variables
             // from each particle's last kick.
             let p = &mut self.particles;
-            for i in 0..n {
-                p.x[i] += dt_sub * self.v_half[i];
-                b.moved[i] += dt_sub * self.v_half[i].norm();
-                p.v[i] = b.v_kick[i] + (tau - b.t_kick[i]) * p.dvdt[i];
-                if thermal {
-                    p.thermal[i] = b.thermal_kick[i] + (tau - b.t_kick[i]) * p.dthermal_dt[i];
-                }
+            p.x.par_iter_mut()
+                .zip(b.moved.par_iter_mut())
+                .zip(p.v.par_iter_mut())
+                .zip(self.v_half.par_iter())
+                .zip(b.v_kick.par_iter().zip(b.t_kick.par_iter()))
+                .zip(p.dvdt.par_iter())
+                .with_min_len(4096)
+                .for_each(|(((((x, moved), v), vh), (vk, &tk)), a)| {
+                    *x += dt_sub * vh;
+                    *moved += dt_sub * vh.norm();
+                    *v = vk + (tau - tk) * a;
+                });
+            if thermal {
+                p.thermal
+                    .par_iter_mut()
+                    .zip(b.thermal_kick.par_iter())
+                    .zip(b.t_kick.par_iter().zip(p.dthermal_dt.par_iter()))
+                    .with_min_len(4096)
+                    .for_each(|((t, tk0), (&tk, d))| *t = tk0 + (tau - tk) * d);
             }
             self.counts.drifts += 1;
             sched.active_into(&mut b.active);
@@ -683,31 +701,42 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         Ok(())
     }
 
+    /// The first particle (by number) whose state is not physical, with
+    /// the quantity and its value; the scan is parallel.
     fn check(&self) -> Result<(), (usize, &'static str, f64)> {
+        let first = (0..self.particles.len())
+            .into_par_iter()
+            .with_min_len(4096)
+            .position_first(|i| self.check_one(i).is_err());
+        match first {
+            Some(i) => self.check_one(i),
+            None => Ok(()),
+        }
+    }
+
+    fn check_one(&self, i: usize) -> Result<(), (usize, &'static str, f64)> {
         let p = &self.particles;
-        for i in 0..p.rho.len() {
-            if !(p.rho[i].is_finite() && p.rho[i] > 0.0) {
-                return Err((i, "rho", p.rho[i]));
-            }
-            if !(p.thermal[i].is_finite() && p.thermal[i] >= 0.0) {
-                let q = match p.formulation {
-                    Formulation::Entropy => "entropy A",
-                    Formulation::Energy => "u",
-                };
-                return Err((i, q, p.thermal[i]));
-            }
-            if let Some(k) = (0..D).find(|&k| !(p.x[i][k].is_finite() && p.v[i][k].is_finite())) {
-                return Err((i, "position or velocity", p.v[i][k]));
-            }
-            if !p.p[i].is_finite() {
-                return Err((i, "pressure", p.p[i]));
-            }
-            // Finite fields can still overflow the energy (a huge entropy
-            // or velocity): the totals of the summary must stay finite.
-            let e = p.m[i] * (0.5 * p.v[i].norm_squared() + self.internal_energy(i));
-            if !e.is_finite() {
-                return Err((i, "energy m (v^2/2 + u)", e));
-            }
+        if !(p.rho[i].is_finite() && p.rho[i] > 0.0) {
+            return Err((i, "rho", p.rho[i]));
+        }
+        if !(p.thermal[i].is_finite() && p.thermal[i] >= 0.0) {
+            let q = match p.formulation {
+                Formulation::Entropy => "entropy A",
+                Formulation::Energy => "u",
+            };
+            return Err((i, q, p.thermal[i]));
+        }
+        if let Some(k) = (0..D).find(|&k| !(p.x[i][k].is_finite() && p.v[i][k].is_finite())) {
+            return Err((i, "position or velocity", p.v[i][k]));
+        }
+        if !p.p[i].is_finite() {
+            return Err((i, "pressure", p.p[i]));
+        }
+        // Finite fields can still overflow the energy (a huge entropy
+        // or velocity): the totals of the summary must stay finite.
+        let e = p.m[i] * (0.5 * p.v[i].norm_squared() + self.internal_energy(i));
+        if !e.is_finite() {
+            return Err((i, "energy m (v^2/2 + u)", e));
         }
         Ok(())
     }
@@ -726,28 +755,35 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
     fn kdk(&mut self, dt: f64) -> Result<(), SimError> {
         let p = &mut self.particles;
         let n = p.x.len();
-        self.v_half.clear();
+        let half = 0.5 * dt;
+        // Kick, drift and the predicted velocity of the step's end (for
+        // the forces) in one parallel pass; each element is its own.
+        self.v_half.resize(n, SVector::zeros());
         self.v_half
-            .extend(p.v.iter().zip(&p.dvdt).map(|(v, a)| v + 0.5 * dt * a));
-        for i in 0..n {
-            p.x[i] += dt * self.v_half[i];
-            // Predicted velocity at the end of the step for the forces.
-            p.v[i] = self.v_half[i] + 0.5 * dt * p.dvdt[i];
-        }
+            .par_iter_mut()
+            .zip(p.x.par_iter_mut())
+            .zip(p.v.par_iter_mut())
+            .zip(p.dvdt.par_iter())
+            .with_min_len(4096)
+            .for_each(|(((vh, x), v), a)| {
+                *vh = *v + half * a;
+                *x += dt * *vh;
+                *v = *vh + half * a;
+            });
         self.counts.kicks += 1;
         self.counts.drifts += 1;
         self.counts.sub_steps += 1;
         if self.thermal_changes {
-            self.thermal_half.clear();
-            self.thermal_half.extend(
-                p.thermal
-                    .iter()
-                    .zip(&p.dthermal_dt)
-                    .map(|(t, d)| t + 0.5 * dt * d),
-            );
-            for i in 0..n {
-                p.thermal[i] = self.thermal_half[i] + 0.5 * dt * p.dthermal_dt[i];
-            }
+            self.thermal_half.resize(n, 0.0);
+            self.thermal_half
+                .par_iter_mut()
+                .zip(p.thermal.par_iter_mut())
+                .zip(p.dthermal_dt.par_iter())
+                .with_min_len(4096)
+                .for_each(|((th, t), d)| {
+                    *th = *t + half * d;
+                    *t = *th + half * d;
+                });
             self.counts.thermal += 1;
         }
         self.evaluate()?;
@@ -761,14 +797,19 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             }
         }
         let p = &mut self.particles;
-        for i in 0..n {
-            p.v[i] = self.v_half[i] + 0.5 * dt * p.dvdt[i];
-        }
+        p.v.par_iter_mut()
+            .zip(self.v_half.par_iter())
+            .zip(p.dvdt.par_iter())
+            .with_min_len(4096)
+            .for_each(|((v, vh), a)| *v = vh + half * a);
         self.counts.kicks += 1;
         if self.thermal_changes {
-            for i in 0..n {
-                p.thermal[i] = self.thermal_half[i] + 0.5 * dt * p.dthermal_dt[i];
-            }
+            p.thermal
+                .par_iter_mut()
+                .zip(self.thermal_half.par_iter())
+                .zip(p.dthermal_dt.par_iter())
+                .with_min_len(4096)
+                .for_each(|((t, th), d)| *t = th + half * d);
             self.counts.thermal += 1;
         }
         Ok(())
@@ -821,12 +862,28 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
     /// step any particle may take, capped so the hierarchy starts a big
     /// step at most 3 bins deep.
     fn dt(&mut self) -> Result<f64, SimError> {
-        let mut dt = f64::INFINITY;
-        let mut dt_largest: f64 = 0.0;
-        for i in 0..self.particles.len() {
-            let d = self.criterion(i)?;
-            dt = dt.min(d);
-            dt_largest = dt_largest.max(d);
+        // The smallest and largest criterion in parallel (min and max do
+        // not depend on the order); an invalid one is reported by the
+        // first particle that has it.
+        let n = self.particles.len();
+        let (mut dt, dt_largest) = (0..n)
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|i| self.criterion(i).map_or((f64::NAN, f64::NAN), |d| (d, d)))
+            .reduce(
+                || (f64::INFINITY, 0.0_f64),
+                |a, b| {
+                    if a.0.is_nan() || b.0.is_nan() {
+                        (f64::NAN, f64::NAN)
+                    } else {
+                        (a.0.min(b.0), a.1.max(b.1))
+                    }
+                },
+            );
+        if dt.is_nan() {
+            for i in 0..n {
+                self.criterion(i)?;
+            }
         }
         if self.block.is_some() {
             dt = dt_largest.min(dt * (1u64 << CAP_BIN) as f64);
