@@ -66,6 +66,9 @@ pub struct NeighbourGrid<const D: usize> {
     level_dense: u32,
     /// Particle indices in cell (Morton) order.
     order: Vec<u32>,
+    /// Whether `order` is the identity (particles numbered in cell order):
+    /// scans then read positions as contiguous runs.
+    identity: bool,
     /// Morton key below the dense level, aligned with `order`; empty when
     /// `level_max == level_dense`.
     sub: Vec<u32>,
@@ -276,6 +279,7 @@ impl<const D: usize> NeighbourGrid<D> {
             sub: Vec::new(),
             offsets: Vec::new(),
             reach_max: Vec::new(),
+            identity: false,
         };
         let dense_cells = (n / DENSE_FILL).max(1);
         let mut level_dense = 0;
@@ -377,6 +381,7 @@ impl<const D: usize> NeighbourGrid<D> {
         pyramid.reverse();
         self.reach_max = pyramid;
         self.offsets = offsets;
+        self.identity = order.iter().enumerate().all(|(k, &i)| k == i as usize);
         self.order = order;
     }
 
@@ -413,9 +418,10 @@ impl<const D: usize> NeighbourGrid<D> {
     /// when the order is already the identity. Cells, keys and reaches
     /// belong to the slots of the order, so only the order changes.
     pub(crate) fn renumber(&mut self) -> Option<Vec<u32>> {
-        if self.order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+        if self.identity {
             return None;
         }
+        self.identity = true;
         let identity = (0..self.n as u32).collect();
         Some(std::mem::replace(&mut self.order, identity))
     }
@@ -787,6 +793,28 @@ impl<const D: usize> NeighbourGrid<D> {
         // Local scratch: the compiler keeps it out of memory traffic better
         // than a buffer hoisted out of the cell loop (measured).
         let mut buf = ScanBuf::<D>::new();
+        if self.identity && !p.any_full {
+            // Particles numbered in cell order: the run is a contiguous
+            // slice of positions, read without the index indirection.
+            for (c, chunk) in positions[lo..hi].chunks(CHUNK).enumerate() {
+                let base = lo + c * CHUNK;
+                let mut m = 0;
+                for (k, xj) in chunk.iter().enumerate() {
+                    let mut dx = p.x - xj;
+                    dx -= shift;
+                    let d2 = dx.norm_squared();
+                    let j = base + k;
+                    buf.idx[m] = j as u32;
+                    buf.sep[m] = dx;
+                    buf.d2[m] = d2;
+                    m += (d2 < limit2(j)) as usize;
+                }
+                for k in 0..m {
+                    accept(buf.idx[k] as usize, &buf.sep[k], buf.d2[k]);
+                }
+            }
+            return hi - lo;
+        }
         for chunk in self.order[lo..hi].chunks(CHUNK) {
             let mut m = 0;
             for &j in chunk {

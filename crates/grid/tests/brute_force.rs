@@ -27,7 +27,22 @@ fn brute<const D: usize>(
     out
 }
 
+/// [`check_set`] on the particles as given and renumbered into the grid's
+/// cell order (where scans read positions as contiguous runs).
 fn check<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], skin: f64) {
+    check_set(simbox, x, r, skin);
+    let grid = NeighbourGrid::build(simbox, x, r, skin).expect("valid input");
+    let (xs, rs) = (grid.reorder(x), grid.reorder(r));
+    let sorted = NeighbourGrid::build(simbox, &xs, &rs, skin).expect("valid input");
+    assert!(sorted
+        .order()
+        .iter()
+        .enumerate()
+        .all(|(k, &i)| k == i as usize));
+    check_set(simbox, &xs, &rs, skin);
+}
+
+fn check_set<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], skin: f64) {
     let grid = NeighbourGrid::build(simbox, x, r, skin).expect("valid input");
     // `order` is a permutation.
     let mut seen = vec![false; x.len()];
