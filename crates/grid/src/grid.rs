@@ -1,7 +1,7 @@
 //! The neighbour grid: a hierarchy of nested cell grids over one
 //! Morton-ordered particle array.
 
-use crate::morton::{encode, spread};
+use crate::morton::{decode, encode, spread};
 use crate::{GridError, SimBox};
 use nalgebra::SVector;
 use rayon::prelude::*;
@@ -704,17 +704,27 @@ impl<const D: usize> NeighbourGrid<D> {
     /// accepted candidates without a data-dependent branch (which would
     /// mispredict for a third of them), then the visitor on those alone.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn scan(
         &self,
         p: &Probe<D>,
         loc: &Located<D>,
         level: u32,
         positions: &[SVector<f64, D>],
+        min_rank: usize,
         limit2: impl Fn(usize) -> f64,
         accept: impl FnMut(usize, &SVector<f64, D>, f64),
     ) -> usize {
         let (lo, hi) = self.cell_run(&loc.cell, loc.key, level);
-        self.scan_run(p, &loc.shift, lo, hi, positions, limit2, accept)
+        self.scan_run(
+            p,
+            &loc.shift,
+            lo.max(min_rank),
+            hi,
+            positions,
+            limit2,
+            accept,
+        )
     }
 
     /// [`Self::scan`] of a cell coarser than the dense level, one dense
@@ -731,6 +741,7 @@ impl<const D: usize> NeighbourGrid<D> {
         loc: &Located<D>,
         level: u32,
         positions: &[SVector<f64, D>],
+        min_rank: usize,
         bounds: &Bounds<D>,
         cell2: impl Fn(usize) -> f64,
         limit2: impl Fn(usize) -> f64,
@@ -738,7 +749,7 @@ impl<const D: usize> NeighbourGrid<D> {
     ) -> usize {
         let depth = D as u32 * self.level_dense.saturating_sub(level);
         if level >= self.level_dense || p.any_full || (1usize << depth) > MAX_CHILDREN {
-            return self.scan(p, loc, level, positions, limit2, accept);
+            return self.scan(p, loc, level, positions, min_rank, limit2, accept);
         }
         let first = (loc.key << depth) as usize;
         // The probe in the image of this cell.
@@ -749,7 +760,8 @@ impl<const D: usize> NeighbourGrid<D> {
         let mut evaluated = 0;
         for k in first..first + (1usize << depth) {
             let (lo, hi) = (self.offsets[k] as usize, self.offsets[k + 1] as usize);
-            if lo == hi {
+            let lo = lo.max(min_rank);
+            if lo >= hi {
                 continue;
             }
             let (b_lo, b_hi) = (&bounds.lo[k], &bounds.hi[k]);
@@ -790,6 +802,9 @@ impl<const D: usize> NeighbourGrid<D> {
         limit2: impl Fn(usize) -> f64,
         mut accept: impl FnMut(usize, &SVector<f64, D>, f64),
     ) -> usize {
+        if lo >= hi {
+            return 0;
+        }
         // Local scratch: the compiler keeps it out of memory traffic better
         // than a buffer hoisted out of the cell loop (measured).
         let mut buf = ScanBuf::<D>::new();
@@ -989,12 +1004,13 @@ impl<const D: usize> NeighbourGrid<D> {
                     loc,
                     st.level,
                     positions,
+                    0,
                     b,
                     |_| r2,
                     |_| r2,
                     &mut visit,
                 ),
-                None => self.scan(&probe, loc, st.level, positions, |_| r2, &mut visit),
+                None => self.scan(&probe, loc, st.level, positions, 0, |_| r2, &mut visit),
             };
         });
         evaluated
@@ -1016,16 +1032,20 @@ impl<const D: usize> NeighbourGrid<D> {
     {
         self.check_query(positions, radii)?;
         self.check_index(i)?;
-        Ok(self.symmetric_unchecked(positions, radii, None, i, f))
+        Ok(self.symmetric_unchecked(positions, radii, None, i, 0, f))
     }
 
+    /// The symmetric query of particle `i`, visiting only the particles
+    /// at cell-order ranks ≥ `min_rank` (0: all of them).
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn symmetric_unchecked<F>(
         &self,
         positions: &[SVector<f64, D>],
         radii: &[f64],
         bounds: Option<&Bounds<D>>,
         i: usize,
+        min_rank: usize,
         mut f: F,
     ) -> usize
     where
@@ -1051,9 +1071,11 @@ impl<const D: usize> NeighbourGrid<D> {
                         let r = r_i.max(b.r_max[k] as f64);
                         r * r
                     };
-                    self.scan_pruned(&probe, loc, level, positions, b, cell2, limit2, accept)
+                    self.scan_pruned(
+                        &probe, loc, level, positions, min_rank, b, cell2, limit2, accept,
+                    )
                 }
-                None => self.scan(&probe, loc, level, positions, limit2, accept),
+                None => self.scan(&probe, loc, level, positions, min_rank, limit2, accept),
             };
         };
         self.for_each_cell(&probe, top_reach, &st, |loc, unw| {
@@ -1248,7 +1270,7 @@ impl<const D: usize> NeighbourGrid<D> {
             .map(|(i, acc)| {
                 let visit = |j: usize, dx: &SVector<f64, D>, r: f64| f(i, acc, j, dx, r);
                 let evaluated = if SYMMETRIC {
-                    self.symmetric_unchecked(positions, radii, None, i, visit)
+                    self.symmetric_unchecked(positions, radii, None, i, 0, visit)
                 } else {
                     self.gather_unchecked(positions, radii, i, visit)
                 };
@@ -1263,6 +1285,124 @@ impl<const D: usize> NeighbourGrid<D> {
 /// [`crate::GridCache::adopt_cell_order`]). `perm` must index `data`.
 pub fn permuted<T: Clone>(data: &[T], perm: &[u32]) -> Vec<T> {
     perm.iter().map(|&k| data[k as usize].clone()).collect()
+}
+
+/// The schedule of a loop that evaluates each pair once and writes to
+/// both particles ([`Pruned::par_pairs_once`]): the particles, as runs of
+/// cell-order ranks, grouped into blocks of whole dense cells at least as
+/// wide as any pair can reach, and the blocks coloured into phases.
+///
+/// A block spans at least w = R + 2s on every axis, where R is the largest
+/// reach (radius plus skin s) at the build: positions move and radii grow
+/// by at most s in total, so two particles that are symmetric neighbours
+/// were less than w apart at the build, and lie in the same block or in
+/// adjacent ones. Colours repeat with period 3 along each axis, so two
+/// blocks of one colour are at least 3 blocks apart on some axis and their
+/// neighbourhoods (the block and its adjacent blocks) are disjoint; on a
+/// periodic axis whose block count is not a multiple of 3 the last one or
+/// two blocks get colours of their own, so the wrap keeps the distance.
+/// Hence at most 5^D phases.
+#[derive(Debug, Clone)]
+pub struct PairSweep {
+    /// Runs of ranks [lo, hi), block after block.
+    runs: Vec<(u32, u32)>,
+    /// Start of each block in `runs`, plus the end.
+    blocks: Vec<u32>,
+    /// Start of each phase in `blocks`, plus the end.
+    phases: Vec<u32>,
+}
+
+impl PairSweep {
+    /// Number of phases.
+    pub fn phases(&self) -> usize {
+        self.phases.len() - 1
+    }
+
+    /// The blocks of `phase`, as indices for [`PairSweep::block`].
+    pub fn blocks(&self, phase: usize) -> std::ops::Range<usize> {
+        self.phases[phase] as usize..self.phases[phase + 1] as usize
+    }
+
+    /// Number of blocks in every phase together.
+    pub fn block_count(&self) -> usize {
+        self.blocks.len() - 1
+    }
+
+    /// The rank runs [lo, hi) of block `b`, in cell order.
+    pub fn block(&self, b: usize) -> &[(u32, u32)] {
+        &self.runs[self.blocks[b] as usize..self.blocks[b + 1] as usize]
+    }
+}
+
+/// Colour of block `b` of `n` along one axis (see [`PairSweep`]).
+fn axis_colour(b: usize, n: usize, periodic: bool) -> usize {
+    let whole = 3 * (n / 3);
+    if !periodic || b < whole {
+        b % 3
+    } else {
+        3 + (b - whole)
+    }
+}
+
+impl<const D: usize> NeighbourGrid<D> {
+    /// The schedule of [`Pruned::par_pairs_once`] for this grid (see
+    /// [`PairSweep`]): O(dense cells), no per-particle storage.
+    pub fn pair_sweep(&self) -> PairSweep {
+        let n_d = 1usize << self.level_dense;
+        let reach = self.reach_max[0][0] as f64;
+        let w = reach + 2.0 * self.skin;
+        let mut per_block = [1usize; D];
+        let mut n_blocks = [1usize; D];
+        for a in 0..D {
+            let dense_w = self.extent[a] / n_d as f64;
+            let q = ((w / dense_w).ceil() as usize).max(1);
+            per_block[a] = q;
+            n_blocks[a] = (n_d / q).max(1);
+        }
+        // (phase, block, dense key) of every non-empty dense cell.
+        let mut cells: Vec<(u32, u32, u32)> = (0..n_d.pow(D as u32))
+            .filter(|&k| self.offsets[k] < self.offsets[k + 1])
+            .map(|k| {
+                let c = decode::<D>(k as u64);
+                let (mut block, mut phase) = (0usize, 0usize);
+                for a in (0..D).rev() {
+                    let b = (c[a] as usize / per_block[a]).min(n_blocks[a] - 1);
+                    block = block * n_blocks[a] + b;
+                    phase = phase * 5 + axis_colour(b, n_blocks[a], self.period[a] > 0.0);
+                }
+                (phase as u32, block as u32, k as u32)
+            })
+            .collect();
+        cells.sort_unstable();
+        let mut sweep = PairSweep {
+            runs: Vec::new(),
+            blocks: Vec::new(),
+            phases: Vec::new(),
+        };
+        let mut last: Option<(u32, u32)> = None;
+        for &(phase, block, k) in &cells {
+            let (lo, hi) = (self.offsets[k as usize], self.offsets[k as usize + 1]);
+            if last.map(|l| l.0) != Some(phase) {
+                sweep.phases.push(sweep.blocks.len() as u32);
+            }
+            if last != Some((phase, block)) {
+                sweep.blocks.push(sweep.runs.len() as u32);
+                sweep.runs.push((lo, hi));
+            } else {
+                // Consecutive dense cells of a block merge into one run.
+                let run = sweep.runs.last_mut().expect("a block has a run");
+                if run.1 == lo {
+                    run.1 = hi;
+                } else {
+                    sweep.runs.push((lo, hi));
+                }
+            }
+            last = Some((phase, block));
+        }
+        sweep.blocks.push(sweep.runs.len() as u32);
+        sweep.phases.push(sweep.blocks.len() as u32 - 1);
+        sweep
+    }
 }
 
 /// The grid with the bounding boxes of its dense cells at one set of
@@ -1303,7 +1443,81 @@ impl<const D: usize> Pruned<'_, D> {
         self.grid.check_index(i)?;
         Ok(self
             .grid
-            .symmetric_unchecked(self.positions, self.radii, Some(&self.bounds), i, f))
+            .symmetric_unchecked(self.positions, self.radii, Some(&self.bounds), i, 0, f))
+    }
+
+    /// The pairs of the particle at cell-order rank `rank` (particle
+    /// `order()[rank]`) with the particles after it in cell order: calls
+    /// `f(j, r_i − r_j, |r_ij|)` for every symmetric neighbour j
+    /// (|r_ij| < max(r_i, r_j)) whose rank is greater, in the order of
+    /// [`Pruned::symmetric_one`]. Over every rank this visits each pair
+    /// exactly once, from the side that comes first in cell order: the
+    /// query behind a loop that evaluates a pair once and applies it to
+    /// both particles (see [`NeighbourGrid::pair_sweep`]). Returns the
+    /// number of distance evaluations.
+    pub fn symmetric_after<F>(&self, rank: usize, f: F) -> Result<usize, GridError>
+    where
+        F: FnMut(usize, &SVector<f64, D>, f64),
+    {
+        self.grid.check_index(rank)?;
+        Ok(self.symmetric_after_unchecked(rank, f))
+    }
+
+    /// [`Self::symmetric_after`] for a rank known to be in range.
+    #[inline]
+    fn symmetric_after_unchecked<F>(&self, rank: usize, f: F) -> usize
+    where
+        F: FnMut(usize, &SVector<f64, D>, f64),
+    {
+        let i = self.grid.order[rank] as usize;
+        self.grid.symmetric_unchecked(
+            self.positions,
+            self.radii,
+            Some(&self.bounds),
+            i,
+            rank + 1,
+            f,
+        )
+    }
+
+    /// Runs `body(rank, i)` for the particle i at every cell-order rank,
+    /// on the grid's [`NeighbourGrid::pair_sweep`] schedule: phase after phase, the blocks of a phase
+    /// in parallel, the particles of a block one after another in cell
+    /// order. Two blocks of one phase never touch the same particle, as i
+    /// or as a symmetric neighbour, so a body that takes i's pairs from
+    /// [`Pruned::symmetric_after`]`(rank, ..)` and adds each pair's terms
+    /// to both particles' sums writes every sum from one thread at a time,
+    /// in the same order on any number of threads. Returns the sum of what
+    /// the bodies return (e.g. their distance evaluations).
+    pub fn par_pairs_once<B>(&self, body: B) -> u64
+    where
+        B: Fn(usize, usize) -> u64 + Sync,
+    {
+        let sweep = self.grid.pair_sweep();
+        let order = &self.grid.order;
+        let mut total = 0;
+        for phase in 0..sweep.phases() {
+            total += sweep
+                .blocks(phase)
+                .into_par_iter()
+                .map(|b| {
+                    let mut sum = 0;
+                    for &(lo, hi) in sweep.block(b) {
+                        let lo = lo as usize;
+                        for (k, &i) in order[lo..hi as usize].iter().enumerate() {
+                            sum += body(lo + k, i as usize);
+                        }
+                    }
+                    sum
+                })
+                .sum::<u64>();
+        }
+        total
+    }
+
+    /// The grid this view queries.
+    pub fn grid(&self) -> &NeighbourGrid<D> {
+        self.grid
     }
 
     /// Bytes held by the bounding boxes.

@@ -57,6 +57,18 @@ pub(crate) fn encode<const D: usize>(c: &[u32; D]) -> u64 {
     key
 }
 
+/// The integer coordinates of Morton key `key` (the inverse of
+/// [`encode`]).
+pub(crate) fn decode<const D: usize>(key: u64) -> [u32; D] {
+    let mut c = [0u32; D];
+    for bit in 0..(64 / D).min(32) {
+        for (a, ca) in c.iter_mut().enumerate() {
+            *ca |= (((key >> (bit * D + a)) & 1) as u32) << bit;
+        }
+    }
+    c
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -82,6 +94,9 @@ mod tests {
             assert_eq!(encode::<3>(&c), naive::<3>(&c, 21));
             assert_eq!(encode::<2>(&[a, b]), naive::<2>(&[a, b], 32));
             assert_eq!(encode::<1>(&[a]), a as u64);
+            assert_eq!(decode::<3>(encode::<3>(&c)), c);
+            assert_eq!(decode::<2>(encode::<2>(&[a, b])), [a, b]);
+            assert_eq!(decode::<1>(a as u64), [a]);
         }
     }
 

@@ -42,8 +42,84 @@ fn check<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], s
     check_set(simbox, &xs, &rs, skin);
 }
 
+/// The pair-once machinery of `grid` queried at `x`, `r` (positions and
+/// radii within the skin of the build): [`Pruned::symmetric_after`] visits
+/// every symmetric pair once, from the side first in cell order, in the
+/// order of the full query; the sweep's blocks cover every rank once, and
+/// no two blocks of a phase touch the same particle (as i or as j).
+fn check_sweep<const D: usize>(
+    simbox: &SimBox<D>,
+    grid: &NeighbourGrid<D>,
+    x: &[SVector<f64, D>],
+    r: &[f64],
+) {
+    let n = x.len();
+    let view = grid.pruned(x, r).unwrap();
+    let order = grid.order();
+    let mut rank = vec![0; n];
+    for (k, &i) in order.iter().enumerate() {
+        rank[i as usize] = k;
+    }
+    let neighbours: Vec<Vec<usize>> = (0..n)
+        .map(|i| {
+            brute(simbox, x, r, i, true)
+                .iter()
+                .map(|g| g.0)
+                .filter(|&j| j != i)
+                .collect()
+        })
+        .collect();
+    let mut pairs = 0;
+    for (k, &i) in order.iter().enumerate() {
+        let (mut after, mut full) = (Vec::new(), Vec::new());
+        view.symmetric_after(k, |j, dx, d| after.push((j, *dx, d)))
+            .unwrap();
+        view.symmetric_one(i as usize, |j, dx, d| {
+            if rank[j] > k {
+                full.push((j, *dx, d))
+            }
+        })
+        .unwrap();
+        assert_eq!(after, full, "rank {k}");
+        pairs += after.len();
+    }
+    let want: usize = (0..n)
+        .map(|i| neighbours[i].iter().filter(|&&j| rank[j] > rank[i]).count())
+        .sum();
+    assert_eq!(pairs, want);
+    let sweep = grid.pair_sweep();
+    let mut covered = vec![false; n];
+    for phase in 0..sweep.phases() {
+        let mut touched = vec![usize::MAX; n];
+        for b in sweep.blocks(phase) {
+            let mut last = 0;
+            for &(lo, hi) in sweep.block(b) {
+                assert!(lo < hi && lo >= last, "runs of block {b} in cell order");
+                last = hi;
+                for k in lo as usize..hi as usize {
+                    assert!(!covered[k], "rank {k} twice");
+                    covered[k] = true;
+                    let i = order[k] as usize;
+                    for &j in std::iter::once(&i).chain(&neighbours[i]) {
+                        assert!(
+                            touched[j] == usize::MAX || touched[j] == b,
+                            "particle {j} touched by blocks {} and {b} of phase {phase}",
+                            touched[j]
+                        );
+                        touched[j] = b;
+                    }
+                }
+            }
+        }
+    }
+    assert!(covered.iter().all(|&c| c), "every rank in a block");
+    assert!(sweep.phases() <= 5usize.pow(D as u32));
+    assert_eq!(view.par_pairs_once(|_, _| 1), n as u64);
+}
+
 fn check_set<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], skin: f64) {
     let grid = NeighbourGrid::build(simbox, x, r, skin).expect("valid input");
+    check_sweep(simbox, &grid, x, r);
     // `order` is a permutation.
     let mut seen = vec![false; x.len()];
     for &k in grid.order() {
@@ -286,6 +362,31 @@ fn a_dense_lattice_on_cell_faces_is_found_by_the_pruned_view_too() {
 }
 
 #[test]
+fn a_lattice_sweep_has_phases_of_many_blocks() {
+    // 64 x 64 in a periodic unit square: 16 blocks per axis (not a
+    // multiple of 3, so the wrap needs a colour of its own), moved by up
+    // to the skin after the build.
+    let side = 64;
+    let simbox = SimBox::<2>::periodic([0.0; 2], [1.0; 2]).unwrap();
+    let x0: Vec<SVector<f64, 2>> = (0..side * side)
+        .map(|k| SVector::from([(k % side) as f64 + 0.5, (k / side) as f64 + 0.5]) / side as f64)
+        .collect();
+    let r = vec![0.03; x0.len()];
+    let skin = 0.005;
+    let grid = NeighbourGrid::build(&simbox, &x0, &r, skin).unwrap();
+    let sweep = grid.pair_sweep();
+    assert_eq!(sweep.phases(), 16);
+    assert_eq!(sweep.block_count(), 256);
+    let x1: Vec<SVector<f64, 2>> = x0
+        .iter()
+        .enumerate()
+        .map(|(k, x)| x + SVector::from([(k as f64).sin(), (k as f64).cos()]) * (0.7 * skin))
+        .collect();
+    check_sweep(&simbox, &grid, &x0, &r);
+    check_sweep(&simbox, &grid, &x1, &r);
+}
+
+#[test]
 fn moved_particles_within_the_skin_are_still_found() {
     // Build at x0, query at x1 = x0 + displacement ≤ skin.
     let mut s = 7u64;
@@ -308,6 +409,7 @@ fn moved_particles_within_the_skin_are_still_found() {
         *x += dir * skin;
         // Wrapping is the caller's choice; leave some outside the box.
     }
+    check_sweep(&simbox, &grid, &x1, &r);
     // The pruned view measures its boxes at the moved positions (some
     // outside the periodic box, so dense cells' boxes cross its edges).
     let view = grid.pruned(&x1, &r).unwrap();

@@ -1,6 +1,7 @@
 //! Density, smoothing length and the grad-h terms, with ∇·v and ∇×v in
 //! the same pass.
 
+use crate::forces::Sums;
 use crate::{Particles, SphError};
 use hydrokit_grid::{GridCache, Pruned, SimBox};
 use hydrokit_kernel::Kernel;
@@ -99,8 +100,12 @@ struct Solved {
 ///
 /// The current `h` is the starting guess. A particle that does not meet the
 /// tolerance within `max_iterations` is an error naming it, its h and ρ;
-/// the particles are then left unchanged. Each particle's sums run over its
-/// neighbours in grid order, so results do not depend on the thread count.
+/// the particles are then left unchanged. The first iteration is one pass
+/// over every pair, evaluated once for both particles on the grid's colour
+/// schedule ([`hydrokit_grid::Pruned::par_pairs_once`]); a particle whose
+/// h it does not confirm iterates over its own cached neighbours. Every
+/// sum is added in a fixed order, so results do not depend on the thread
+/// count.
 ///
 /// ```
 /// use hydrokit_grid::SimBox;
@@ -158,9 +163,10 @@ pub fn compute_density_cached<K: Kernel<D>, const D: usize>(
 /// [`compute_density_cached`] for the `active` particles only (block
 /// timesteps): they get new h, ρ, f, ∇·v and ∇×v; every other particle
 /// keeps its values but is a neighbour at its current position and
-/// velocity (its current h sets its search radius for the grid). Each
-/// active particle's solve is the one [`compute_density_cached`] does, so
-/// with the same grid its results are the same bit for bit. The report
+/// velocity (its current h sets its search radius for the grid). A subset
+/// iterates each active particle over its own neighbours from the start,
+/// so it agrees with [`compute_density_cached`] to round-off; with every
+/// particle active, in order, it is that pass, bit for bit. The report
 /// counts active particles only. An index out of range is
 /// [`SphError::ActiveIndex`]; a repeated index is solved twice, harmlessly.
 pub fn compute_density_active<K: Kernel<D>, const D: usize>(
@@ -205,11 +211,26 @@ fn density_core<K: Kernel<D>, const D: usize>(
         .collect();
     let grid = cache.get_wrapping(simbox, &mut particles.x, &search)?;
     let p = &*particles;
-    let grid = grid.pruned(&p.x, &search)?;
+    let view = grid.pruned(&p.x, &search)?;
+    let every = active.is_none_or(|a| a.len() == n && a.iter().enumerate().all(|(k, &i)| k == i));
+    // Every particle: one pair-once pass at the current h; the particles
+    // it leaves unconverged iterate on their own below.
+    let first = if every {
+        let support: Vec<f64> = p.h.iter().map(|&h| K::SUPPORT * h).collect();
+        let exact = grid.pruned(&p.x, &support)?;
+        Some(first_pass(kernel, &exact, p))
+    } else {
+        None
+    };
     let solve = |buf: &mut Vec<Candidate<D>>, i: usize| {
+        if let Some(sums) = &first {
+            if let Some(done) = converged(p, config, sums, i) {
+                return Ok(done);
+            }
+        }
         solve_one(
             kernel,
-            &grid,
+            &view,
             p,
             &search,
             config,
@@ -219,15 +240,15 @@ fn density_core<K: Kernel<D>, const D: usize>(
         )
     };
     let solved: Vec<Result<Solved, SphError>> = match active {
-        None => (0..n)
-            .into_par_iter()
-            .with_min_len(64)
-            .map_init(Vec::new, solve)
-            .collect(),
-        Some(active) => active
+        Some(active) if !every => active
             .par_iter()
             .with_min_len(64)
             .map_init(Vec::new, |buf, &i| solve(buf, i))
+            .collect(),
+        _ => (0..n)
+            .into_par_iter()
+            .with_min_len(64)
+            .map_init(Vec::new, solve)
             .collect(),
     };
     let mut report = DensityReport {
@@ -257,6 +278,140 @@ fn density_core<K: Kernel<D>, const D: usize>(
         particles.curl_v[i] = s.curl_v;
     }
     Ok(report)
+}
+
+/// Slots of the first pass's sums: ρ, ∂ρ/∂h, Σ m v_ij·∇W (for ∇·v), the
+/// neighbour count, then the components of Σ m v_ij × ∇W (for ∇×v: none in
+/// 1-D, z in 2-D, three in 3-D).
+const RHO: usize = 0;
+const DRHO_DH: usize = 1;
+const DIV: usize = 2;
+const COUNT: usize = 3;
+const CURL: usize = 4;
+
+/// Components of ∇×v in D dimensions.
+const fn curl_components(d: usize) -> usize {
+    match d {
+        2 => 1,
+        3 => 3,
+        _ => 0,
+    }
+}
+
+/// m v × ∇W: the kept components of [`curl_components`] first (z in 2-D;
+/// x, y, z in 3-D).
+#[inline(always)]
+fn curl_terms<const D: usize>(m: f64, v: &SVector<f64, D>, g: &SVector<f64, D>) -> [f64; 3] {
+    match D {
+        2 => [m * (v[0] * g[1] - v[1] * g[0]), 0.0, 0.0],
+        3 => [
+            m * (v[1] * g[2] - v[2] * g[1]),
+            m * (v[2] * g[0] - v[0] * g[2]),
+            m * (v[0] * g[1] - v[1] * g[0]),
+        ],
+        _ => [0.0; 3],
+    }
+}
+
+/// The sums of the h iteration's first step for every particle at its
+/// current h, each pair evaluated once for both particles on the grid's
+/// colour schedule (see [`hydrokit_grid::Pruned::par_pairs_once`]):
+/// ρ_i = Σ_j m_j W_ij(h_i) with the self term, ∂ρ_i/∂h_i, and the ∇·v and
+/// ∇×v sums of [`compute_density`] (their normalisation by Ω_i ρ_i is
+/// applied once h is accepted). `grid` must hold radii SUPPORT·h.
+fn first_pass<K: Kernel<D>, const D: usize>(
+    kernel: &K,
+    grid: &Pruned<'_, D>,
+    p: &Particles<D>,
+) -> Sums {
+    let width = CURL + curl_components(D);
+    let sums = Sums::new(p.len(), width, |i, s| {
+        let h = p.h[i];
+        match s {
+            RHO => p.m[i] * kernel.self_contribution(h),
+            DRHO_DH => p.m[i] * kernel.eval(0.0, h).dw_dh,
+            COUNT => 1.0,
+            _ => 0.0,
+        }
+    });
+    let curls = curl_components(D);
+    grid.par_pairs_once(|rank, i| {
+        let (h_i, m_i, v_i, x_support) = (p.h[i], p.m[i], p.v[i], K::SUPPORT * p.h[i]);
+        let (mut rho, mut drho, mut div, mut count) = (0.0, 0.0, 0.0, 0.0);
+        let mut curl = [0.0; 3];
+        let mut pairs = 0;
+        // The rank comes from the grid's own schedule: always in range.
+        let _ = grid.symmetric_after(rank, |j, dx, r| {
+            pairs += 1;
+            let (h_j, m_j) = (p.h[j], p.m[j]);
+            let v_ij = v_i - p.v[j];
+            let k_i = kernel.eval(r, h_i);
+            let k_j = kernel.eval(r, h_j);
+            rho += m_j * k_i.w;
+            drho += m_j * k_i.dw_dh;
+            // ∇_i W_ij(h) = r_ij/|r_ij| ∂W/∂r, and r > 0 for two particles.
+            let inv_r = if r > 0.0 { 1.0 / r } else { 0.0 };
+            let g_i = dx * (k_i.dw_dr * inv_r);
+            let g_j = dx * (k_j.dw_dr * inv_r);
+            div -= m_j * v_ij.dot(&g_i);
+            let c_i = curl_terms(m_j, &v_ij, &g_i);
+            for (c, v) in curl.iter_mut().zip(c_i) {
+                *c += v;
+            }
+            count += (r < x_support) as u8 as f64;
+            // j's side: v_ji = −v_ij and ∇_j W_ji(h_j) = −g_j, so the
+            // products keep their sign.
+            sums.add(j, RHO, m_i * k_j.w);
+            sums.add(j, DRHO_DH, m_i * k_j.dw_dh);
+            sums.add(j, DIV, -m_i * v_ij.dot(&g_j));
+            if r < K::SUPPORT * h_j {
+                sums.add(j, COUNT, 1.0);
+            }
+            let c_j = curl_terms(m_i, &v_ij, &g_j);
+            for (c, &v) in c_j.iter().take(curls).enumerate() {
+                sums.add(j, CURL + c, v);
+            }
+        });
+        sums.add(i, RHO, rho);
+        sums.add(i, DRHO_DH, drho);
+        sums.add(i, DIV, div);
+        sums.add(i, COUNT, count);
+        for (c, &v) in curl.iter().take(curls).enumerate() {
+            sums.add(i, CURL + c, v);
+        }
+        pairs
+    });
+    sums
+}
+
+/// Particle i's result from the first pass, if its h already meets the
+/// tolerance there (the test of [`solve_one`]'s first iteration).
+fn converged<const D: usize>(
+    p: &Particles<D>,
+    config: &DensityConfig,
+    sums: &Sums,
+    i: usize,
+) -> Option<Solved> {
+    let (h, rho) = (p.h[i], sums.get(i, RHO));
+    let h_rho = config.eta * (p.m[i] / rho).powf(1.0 / D as f64);
+    if (h - h_rho).abs() / h >= config.tolerance {
+        return None;
+    }
+    let omega = 1.0 + h / (D as f64 * rho) * sums.get(i, DRHO_DH);
+    let norm = 1.0 / (omega * rho);
+    let mut curl2 = 0.0;
+    for c in 0..curl_components(D) {
+        curl2 += sums.get(i, CURL + c).powi(2);
+    }
+    Some(Solved {
+        h,
+        rho,
+        f: 1.0 / omega,
+        div_v: sums.get(i, DIV) * norm,
+        curl_v: curl2.sqrt() * norm,
+        iterations: 1,
+        neighbours: sums.get(i, COUNT) as usize,
+    })
 }
 
 #[allow(clippy::too_many_arguments)]

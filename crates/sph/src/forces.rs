@@ -6,6 +6,7 @@ use hydrokit_grid::{GridCache, Pruned, SimBox};
 use hydrokit_kernel::Kernel;
 use nalgebra::SVector;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 
 /// One interacting pair as an extra pair term sees it. Gradients are with
 /// respect to r_i; `grad_i` uses h_i, `grad_j` uses h_j, so the symmetrised
@@ -99,6 +100,17 @@ impl<const D: usize> PairRates<D> {
 pub trait PairTerm<const D: usize>: Sync {
     /// The rates this term adds to particle `pair.i` from `pair.j`.
     fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D>;
+
+    /// The rates this term adds to both particles of the pair, (to i from
+    /// j, to j from i), for the force loop that evaluates each pair once.
+    /// The default calls [`PairTerm::rates`] from each side (the pair seen
+    /// from j: r_ji = −r_ij, v_ji = −v_ij, ∇_j W_ji(h_j) = −∇_i W_ij(h_j));
+    /// a term overrides it to share the work of the two sides, and must
+    /// agree with the default to round-off.
+    #[inline(always)]
+    fn rates_both(&self, pair: &Pair<'_, D>) -> (PairRates<D>, PairRates<D>) {
+        (self.rates(pair), self.rates(&pair.swapped()))
+    }
 }
 
 impl<const D: usize> PairTerm<D> for () {
@@ -106,12 +118,35 @@ impl<const D: usize> PairTerm<D> for () {
     fn rates(&self, _pair: &Pair<'_, D>) -> PairRates<D> {
         PairRates::zero()
     }
+
+    #[inline(always)]
+    fn rates_both(&self, _pair: &Pair<'_, D>) -> (PairRates<D>, PairRates<D>) {
+        (PairRates::zero(), PairRates::zero())
+    }
+}
+
+impl<'a, const D: usize> Pair<'a, D> {
+    /// The same pair seen from j.
+    #[inline(always)]
+    pub fn swapped(&self) -> Pair<'a, D> {
+        Pair {
+            i: self.j,
+            j: self.i,
+            dx: -self.dx,
+            r: self.r,
+            v_ij: -self.v_ij,
+            grad_i: -self.grad_j,
+            grad_j: -self.grad_i,
+            particles: self.particles,
+        }
+    }
 }
 
 /// What the force pass did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ForceReport {
-    /// Pairs evaluated (each pair counted once per particle of it).
+    /// Pair interactions (each pair counted once per particle of it, so a
+    /// pair evaluated once for both counts 2).
     pub interactions: u64,
     /// Whether the energy equation was evaluated.
     pub energy_equation: bool,
@@ -127,8 +162,11 @@ pub struct ForceReport {
 /// du_i/dt = f_i P_i/ρ_i² Σ_j m_j v_ij·∇_i W_ij(h_i) (seed). In the entropy
 /// formulation, and for an isothermal gas, no energy-equation work is done;
 /// dA/dt (or du/dt) is then only what `extra` adds. Needs ρ and f from
-/// [`crate::compute_density`]. Each particle sums its own pairs in grid
-/// order: no locks, and results independent of the thread count.
+/// [`crate::compute_density`]. Each pair is evaluated once and applied to
+/// both particles, on the grid's colour schedule
+/// ([`hydrokit_grid::Pruned::par_pairs_once`]): every particle's sums are
+/// written by one thread at a time in a fixed order, so results do not
+/// depend on the thread count.
 pub fn compute_forces<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     kernel: &K,
     simbox: &SimBox<D>,
@@ -164,10 +202,12 @@ pub fn compute_forces_cached<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
 /// timesteps): P and c are evaluated for every particle (from its current
 /// ρ and thermal variable), then only the active ones get new dv/dt,
 /// dthermal/dt and v_sig; the others keep theirs but act as neighbours
-/// with their current positions, velocities, h, ρ, f, P and c. Each active
-/// particle's sum is the one [`compute_forces_cached`] does, so with the
-/// same grid its results are the same bit for bit. `interactions` counts
-/// the active particles' pairs. An index out of range is
+/// with their current positions, velocities, h, ρ, f, P and c. A subset
+/// sums each active particle's pairs from its own side (the pair-once
+/// sweep would visit every particle), so it agrees with
+/// [`compute_forces_cached`] to round-off; with every particle active,
+/// in order, it is that pass, bit for bit. `interactions` counts the
+/// active particles' pairs. An index out of range is
 /// [`SphError::ActiveIndex`].
 pub fn compute_forces_active<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     kernel: &K,
@@ -224,6 +264,31 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     let radii: Vec<f64> = particles.h.iter().map(|&h| K::SUPPORT * h).collect();
     let grid = cache.get_wrapping(simbox, &mut particles.x, &radii)?;
     let grid = grid.pruned(&particles.x, &radii)?;
+    let n = particles.len();
+    let every = active.is_none_or(|a| a.len() == n && a.iter().enumerate().all(|(k, &i)| k == i));
+    if every {
+        let (sums, interactions) = if energy {
+            pairs_once::<K, T, D, true>(kernel, &grid, particles, extra)
+        } else {
+            pairs_once::<K, T, D, false>(kernel, &grid, particles, extra)
+        };
+        let p = particles;
+        p.dvdt
+            .par_iter_mut()
+            .zip(p.dthermal_dt.par_iter_mut())
+            .zip(p.v_sig.par_iter_mut())
+            .enumerate()
+            .with_min_len(4096)
+            .for_each(|(i, ((dv, dth), v_sig))| {
+                *dv = SVector::from_fn(|d, _| sums.get(i, d));
+                *dth = sums.get(i, D);
+                *v_sig = sums.get(i, D + 1);
+            });
+        return Ok(ForceReport {
+            interactions,
+            energy_equation: energy,
+        });
+    }
     let rates: Vec<LoopOut<D>> = if energy {
         pair_loop::<K, T, D, true>(kernel, &grid, particles, extra, active)
     } else {
@@ -241,6 +306,120 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         interactions,
         energy_equation: energy,
     })
+}
+
+/// Per-particle sums of a pair-once sweep, `width` f64 slots per particle.
+/// The sweep's schedule lets one thread at a time touch a particle, and
+/// rayon's joins order one phase before the next, so relaxed loads and
+/// stores suffice: the atomics only make the sharing expressible safely
+/// (on x86-64 they compile to plain moves).
+pub(crate) struct Sums {
+    width: usize,
+    data: Vec<AtomicU64>,
+}
+
+impl Sums {
+    /// `n` particles, slot s of particle i starting at `init(i, s)`.
+    pub(crate) fn new(n: usize, width: usize, init: impl Fn(usize, usize) -> f64 + Sync) -> Self {
+        let data = (0..n * width)
+            .into_par_iter()
+            .with_min_len(4096)
+            .map(|k| AtomicU64::new(init(k / width, k % width).to_bits()))
+            .collect();
+        Self { width, data }
+    }
+
+    /// Slot `s` of particle `i`.
+    #[inline(always)]
+    pub(crate) fn get(&self, i: usize, s: usize) -> f64 {
+        f64::from_bits(self.data[i * self.width + s].load(Relaxed))
+    }
+
+    /// Adds `v` to slot `s` of particle `i`.
+    #[inline(always)]
+    pub(crate) fn add(&self, i: usize, s: usize, v: f64) {
+        let a = &self.data[i * self.width + s];
+        a.store((f64::from_bits(a.load(Relaxed)) + v).to_bits(), Relaxed);
+    }
+
+    /// Raises slot `s` of particle `i` to at least `v`.
+    #[inline(always)]
+    pub(crate) fn max(&self, i: usize, s: usize, v: f64) {
+        let a = &self.data[i * self.width + s];
+        a.store(f64::from_bits(a.load(Relaxed)).max(v).to_bits(), Relaxed);
+    }
+}
+
+/// The force loop over each pair once, applied to both particles: the
+/// same sums as [`pair_loop`], each pair's terms added to i's running sum
+/// and to j's slots (dv/dt, then the thermal rate, then v_sig). Returns
+/// the sums and the interactions (2 per pair).
+fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
+    kernel: &K,
+    grid: &Pruned<'_, D>,
+    p: &Particles<D>,
+    extra: &T,
+) -> (Sums, u64) {
+    let (th, vs) = (D, D + 1);
+    let sums = Sums::new(p.len(), D + 2, |i, s| if s == vs { p.c[i] } else { 0.0 });
+    let q = p;
+    let a = |i: usize| q.f[i] * q.p[i] / (q.rho[i] * q.rho[i]);
+    let pairs = grid.par_pairs_once(|rank, i| {
+        let (a_i, h_i, m_i, v_i) = (a(i), q.h[i], q.m[i], q.v[i]);
+        let mut acc = SVector::<f64, D>::zeros();
+        let mut work = 0.0;
+        let mut extra_thermal = 0.0;
+        let mut v_sig = 0.0_f64;
+        let mut count = 0u64;
+        // The rank comes from the grid's own schedule: always in range.
+        let _ = grid.symmetric_after(rank, |j, dx, r| {
+            count += 1;
+            let grad_i = kernel.grad_w(dx, r, h_i);
+            let grad_j = kernel.grad_w(dx, r, q.h[j]);
+            let a_j = a(j);
+            // ∇_j = −∇_i for both kernels: the pressure force is equal
+            // and opposite, weighted by the other particle's mass.
+            let force = grad_i * a_i + grad_j * a_j;
+            acc -= force * q.m[j];
+            let mut acc_j = force * m_i;
+            let v_ij = v_i - q.v[j];
+            let mut thermal_j = 0.0;
+            if ENERGY {
+                work += q.m[j] * v_ij.dot(&grad_i);
+                // du_j/dt: a_j m_i v_ji·∇_j W_ji(h_j) = a_j m_i v_ij·∇_i W_ij(h_j).
+                thermal_j = a_j * m_i * v_ij.dot(&grad_j);
+            }
+            let pair = Pair {
+                i,
+                j,
+                dx: *dx,
+                r,
+                v_ij,
+                grad_i,
+                grad_j,
+                particles: q,
+            };
+            let (to_i, to_j) = extra.rates_both(&pair);
+            acc += to_i.dvdt;
+            extra_thermal += to_i.dthermal_dt;
+            v_sig = v_sig.max(to_i.signal);
+            acc_j += to_j.dvdt;
+            thermal_j += to_j.dthermal_dt;
+            for d in 0..D {
+                sums.add(j, d, acc_j[d]);
+            }
+            sums.add(j, th, thermal_j);
+            sums.max(j, vs, to_j.signal);
+        });
+        for d in 0..D {
+            sums.add(i, d, acc[d]);
+        }
+        let dthermal = if ENERGY { a_i * work } else { 0.0 } + extra_thermal;
+        sums.add(i, th, dthermal);
+        sums.max(i, vs, v_sig);
+        count
+    });
+    (sums, 2 * pairs)
 }
 
 /// One particle's sums.
@@ -324,12 +503,22 @@ fn pair_loop<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
 impl<const D: usize, A: PairTerm<D>, B: PairTerm<D>> PairTerm<D> for (A, B) {
     #[inline(always)]
     fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D> {
-        let a = self.0.rates(pair);
-        let b = self.1.rates(pair);
-        PairRates {
-            dvdt: a.dvdt + b.dvdt,
-            dthermal_dt: a.dthermal_dt + b.dthermal_dt,
-            signal: a.signal.max(b.signal),
-        }
+        combine(self.0.rates(pair), self.1.rates(pair))
+    }
+
+    #[inline(always)]
+    fn rates_both(&self, pair: &Pair<'_, D>) -> (PairRates<D>, PairRates<D>) {
+        let (a, b) = (self.0.rates_both(pair), self.1.rates_both(pair));
+        (combine(a.0, b.0), combine(a.1, b.1))
+    }
+}
+
+/// Two terms' rates together: rates add, signal speeds by the maximum.
+#[inline(always)]
+fn combine<const D: usize>(a: PairRates<D>, b: PairRates<D>) -> PairRates<D> {
+    PairRates {
+        dvdt: a.dvdt + b.dvdt,
+        dthermal_dt: a.dthermal_dt + b.dthermal_dt,
+        signal: a.signal.max(b.signal),
     }
 }

@@ -1,7 +1,8 @@
 //! The active-subset passes (block timesteps) against the full passes:
 //! with every particle active they agree bit for bit; with a subset the
-//! active particles agree with a full evaluation and the others keep
-//! their values.
+//! active particles agree with a full evaluation to round-off (a subset
+//! sums each particle's pairs from its own side, the full pass each pair
+//! once for both) and the others keep their values.
 
 use hydrokit_grid::{GridCache, SimBox};
 use hydrokit_kernel::CubicSpline;
@@ -147,9 +148,38 @@ fn a_subset_matches_the_full_pass_and_leaves_the_rest_alone() {
     let mut got = s.clone();
     active_pass(&mut got, &b, &mut GridCache::new(0.0).unwrap(), &active);
     let mut changed = 0;
+    let fields = |p: &Particles<2>, i: usize| {
+        vec![
+            p.h[i],
+            p.rho[i],
+            p.f[i],
+            p.div_v[i],
+            p.curl_v[i],
+            p.dthermal_dt[i],
+            p.v_sig[i],
+            p.dvdt[i][0],
+            p.dvdt[i][1],
+        ]
+    };
+    // Each field's scale: its largest magnitude in the full pass.
+    let scale: Vec<f64> = (0..9)
+        .map(|f| {
+            (0..s.len())
+                .map(|i| fields(&want, i)[f].abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
     for i in 0..s.len() {
         if active.contains(&i) {
-            assert_eq!(outputs(&got, i), outputs(&want, i), "active particle {i}");
+            let (g, w) = (fields(&got, i), fields(&want, i));
+            for f in 0..9 {
+                assert!(
+                    (g[f] - w[f]).abs() <= 1e-12 * scale[f],
+                    "active particle {i}, field {f}: {} vs {}",
+                    g[f],
+                    w[f]
+                );
+            }
         } else {
             assert_eq!(outputs(&got, i), outputs(&s, i), "inactive particle {i}");
             if outputs(&want, i) != outputs(&s, i) {
@@ -160,9 +190,17 @@ fn a_subset_matches_the_full_pass_and_leaves_the_rest_alone() {
     // The inactive particles' values would have changed in a full pass:
     // the comparison above can tell "untouched" from "updated".
     assert!(changed > s.len() / 2, "{changed}");
-    // P and c are evaluated for everyone.
-    assert_eq!(got.p, want.p);
-    assert_eq!(got.c, want.c);
+    // P and c are evaluated for everyone (from ρ that agrees to round-off).
+    for i in 0..s.len() {
+        assert!(
+            (got.p[i] - want.p[i]).abs() <= 1e-12 * want.p[i],
+            "P of {i}"
+        );
+        assert!(
+            (got.c[i] - want.c[i]).abs() <= 1e-12 * want.c[i],
+            "c of {i}"
+        );
+    }
 }
 
 #[test]

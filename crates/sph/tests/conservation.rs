@@ -115,19 +115,44 @@ fn entropy_formulation_does_no_energy_work() {
     assert!((p.p[0] - p.thermal[0] * p.rho[0].powf(1.4)).abs() < 1e-14 * p.p[0]);
 }
 
-/// Brute-force O(N²) density, Ω, ∇·v, ∇×v, accelerations and du/dt at the
-/// h the iteration converged to, with the minimum image.
+/// A pair drag with heating, dv_i/dt = −κ Σ m_j v_ij W̄_ij and du_i/dt =
+/// κ Σ m_j |v_ij|² W̄_ij, signal |v_ij|: unequal on the two sides of a
+/// pair (masses differ), so the pair-once loop's j side is tested. It
+/// leaves [`PairTerm::rates_both`] to its default.
+struct Drag<K> {
+    kernel: K,
+}
+
+impl<K: Kernel<D>, const D: usize> PairTerm<D> for Drag<K> {
+    fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D> {
+        let p = pair.particles;
+        let w = |h| self.kernel.w(pair.r, h);
+        let w_bar = 0.5 * (w(p.h[pair.i]) + w(p.h[pair.j]));
+        let m_j = p.m[pair.j];
+        PairRates {
+            dvdt: pair.v_ij * (-0.3 * m_j * w_bar),
+            dthermal_dt: 0.3 * m_j * pair.v_ij.norm_squared() * w_bar,
+            signal: pair.v_ij.norm(),
+        }
+    }
+}
+
+/// Brute-force O(N²) density, Ω, ∇·v, ∇×v, accelerations, du/dt and
+/// v_sig at the h the iteration converged to, with the minimum image, with
+/// `extra` summed over every pair inside max(SUPPORT h_i, SUPPORT h_j).
 #[allow(clippy::type_complexity)]
-fn brute<K: Kernel<D>, const D: usize>(
+fn brute<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     k: &K,
     b: &SimBox<D>,
     p: &Particles<D>,
+    extra: &T,
 ) -> (
     Vec<f64>,
     Vec<f64>,
     Vec<f64>,
     Vec<f64>,
     Vec<SVector<f64, D>>,
+    Vec<f64>,
     Vec<f64>,
 ) {
     let n = p.len();
@@ -162,6 +187,7 @@ fn brute<K: Kernel<D>, const D: usize>(
     }
     let mut acc = vec![SVector::zeros(); n];
     let mut du = vec![0.0; n];
+    let mut v_sig = p.c.clone();
     for i in 0..n {
         let a_i = f[i] * p.p[i] / (rho[i] * rho[i]);
         for j in 0..n {
@@ -170,21 +196,38 @@ fn brute<K: Kernel<D>, const D: usize>(
             }
             let dx = b.separation(&p.x[i], &p.x[j]);
             let r = dx.norm();
+            if r >= K::SUPPORT * p.h[i].max(p.h[j]) {
+                continue;
+            }
             let gi = k.grad_w(&dx, r, p.h[i]);
             let gj = k.grad_w(&dx, r, p.h[j]);
             let a_j = f[j] * p.p[j] / (rho[j] * rho[j]);
             acc[i] -= (gi * a_i + gj * a_j) * p.m[j];
             du[i] += a_i * p.m[j] * (p.v[i] - p.v[j]).dot(&gi);
+            let pair = Pair {
+                i,
+                j,
+                dx,
+                r,
+                v_ij: p.v[i] - p.v[j],
+                grad_i: gi,
+                grad_j: gj,
+                particles: p,
+            };
+            let x = extra.rates(&pair);
+            acc[i] += x.dvdt;
+            du[i] += x.dthermal_dt;
+            v_sig[i] = v_sig[i].max(x.signal);
         }
     }
-    (rho, f, div, curl, acc, du)
+    (rho, f, div, curl, acc, du, v_sig)
 }
 
 fn close(a: f64, b: f64, scale: f64) -> bool {
     (a - b).abs() <= 1e-12 * scale.max(a.abs())
 }
 
-fn check_brute<K: Kernel<D>, const D: usize>(k: K, simbox: SimBox<D>) {
+fn check_brute<K: Kernel<D> + Copy, const D: usize>(k: K, simbox: SimBox<D>) {
     let mut u = lcg(5 + D as u64);
     let n = 300;
     let spacing = (1.0 / n as f64).powf(1.0 / D as f64);
@@ -198,8 +241,13 @@ fn check_brute<K: Kernel<D>, const D: usize>(k: K, simbox: SimBox<D>) {
         ..DensityConfig::for_kernel(&k)
     };
     compute_density(&k, &simbox, &mut p, &cfg).unwrap();
-    compute_forces(&k, &simbox, &Eos::adiabatic(1.4).unwrap(), &mut p, &()).unwrap();
-    let (rho, f, div, curl, acc, du) = brute(&k, &simbox, &p);
+    // Again from the converged h: the pair-once first pass now confirms
+    // every h, and its sums are what is checked below.
+    let again = compute_density(&k, &simbox, &mut p, &cfg).unwrap();
+    assert_eq!(again.max_iterations, 1);
+    let drag = Drag { kernel: k };
+    compute_forces(&k, &simbox, &Eos::adiabatic(1.4).unwrap(), &mut p, &drag).unwrap();
+    let (rho, f, div, curl, acc, du, v_sig) = brute(&k, &simbox, &p, &drag);
     let a_scale = acc.iter().map(|a| a.norm()).fold(0.0, f64::max);
     let du_scale = du.iter().map(|d| d.abs()).fold(0.0, f64::max);
     let dv_scale = div.iter().map(|d| d.abs()).fold(0.0, f64::max);
@@ -234,6 +282,7 @@ fn check_brute<K: Kernel<D>, const D: usize>(k: K, simbox: SimBox<D>) {
             "{D}-D a[{i}]"
         );
         assert!(close(p.dthermal_dt[i], du[i], du_scale), "{D}-D du[{i}]");
+        assert!(close(p.v_sig[i], v_sig[i], 0.0), "{D}-D v_sig[{i}]");
         // And h is consistent with ρ.
         let h_rho = cfg.eta * (p.m[i] / p.rho[i]).powf(1.0 / D as f64);
         assert!((p.h[i] - h_rho).abs() <= 1e-8 * p.h[i]);
@@ -273,6 +322,39 @@ fn results_do_not_depend_on_the_thread_count() {
         })
     };
     assert_eq!(run(1), run(2));
+    // A 2-D lattice, jittered, with a pair term: many blocks in every
+    // phase of the pair-once sweep, so threads really share the phases.
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let side = 64;
+            let d = 1.0 / side as f64;
+            let mut u = lcg(7);
+            let x: Vec<SVector<f64, 2>> = (0..side * side)
+                .map(|k| {
+                    let c = SVector::from([(k % side) as f64 + 0.5, (k / side) as f64 + 0.5]);
+                    (c + SVector::from_fn(|_, _| 0.3 * (u() - 0.5))) * d
+                })
+                .collect();
+            let n = x.len();
+            let v = (0..n).map(|_| SVector::from_fn(|_, _| u() - 0.5)).collect();
+            let m = (0..n).map(|_| d * d * (0.8 + 0.4 * u())).collect();
+            let th = (0..n).map(|_| 1.0 + u()).collect();
+            let mut p = Particles::new(x, v, m, vec![1.2 * d; n], th, Formulation::Energy).unwrap();
+            let b = SimBox::<2>::periodic([0.0; 2], [1.0; 2]).unwrap();
+            let k = CubicSpline;
+            compute_density(&k, &b, &mut p, &DensityConfig::for_kernel::<_, 2>(&k)).unwrap();
+            let eos = Eos::adiabatic(1.4).unwrap();
+            compute_forces(&k, &b, &eos, &mut p, &Drag { kernel: k }).unwrap();
+            p
+        })
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
 }
 
 #[test]

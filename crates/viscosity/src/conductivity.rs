@@ -85,23 +85,32 @@ impl Conductivity {
 impl<const D: usize> PairTerm<D> for Conductivity {
     #[inline(always)]
     fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D> {
+        self.rates_both(pair).0
+    }
+
+    /// The signal speed and F_ij are symmetric in i ↔ j: du_i/dt and
+    /// du_j/dt share them, with the other particle's mass and the opposite
+    /// sign of u_i − u_j (energy conserved pair by pair).
+    #[inline(always)]
+    fn rates_both(&self, pair: &Pair<'_, D>) -> (PairRates<D>, PairRates<D>) {
         let p = pair.particles;
         if p.formulation != Formulation::Energy || pair.r <= 0.0 {
-            return PairRates::zero();
+            return (PairRates::zero(), PairRates::zero());
         }
         let (i, j) = (pair.i, pair.j);
         if self.limiter == ConductionLimiter::Compression && (p.div_v[i] < 0.0 || p.div_v[j] < 0.0)
         {
-            return PairRates::zero();
+            return (PairRates::zero(), PairRates::zero());
         }
         let rho_ij = 0.5 * (p.rho[i] + p.rho[j]);
         let v_sig = ((p.p[i] - p.p[j]).abs() / rho_ij).sqrt();
         let f_ij = pair.dx.dot(&(pair.grad_i + pair.grad_j)) * (0.5 / pair.r);
-        let du = p.m[j] / rho_ij * self.alpha_u * v_sig * (p.thermal[i] - p.thermal[j]) * f_ij;
-        PairRates {
+        let flux = self.alpha_u * v_sig * (p.thermal[i] - p.thermal[j]) * f_ij / rho_ij;
+        let side = |du| PairRates {
             dthermal_dt: du,
             signal: self.alpha_u * v_sig,
             ..PairRates::zero()
-        }
+        };
+        (side(p.m[j] * flux), side(-p.m[i] * flux))
     }
 }

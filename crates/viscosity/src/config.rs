@@ -317,15 +317,21 @@ impl ViscosityConfig {
 impl<const D: usize> PairTerm<D> for ConfiguredViscosity {
     #[inline(always)]
     fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D> {
-        let v = self.viscosity.rates(pair);
+        self.rates_both(pair).0
+    }
+
+    #[inline(always)]
+    fn rates_both(&self, pair: &Pair<'_, D>) -> (PairRates<D>, PairRates<D>) {
+        let v = self.viscosity.rates_both(pair);
         match &self.conductivity {
             Some(c) => {
-                let c = PairTerm::<D>::rates(c, pair);
-                PairRates {
+                let c = PairTerm::<D>::rates_both(c, pair);
+                let add = |v: PairRates<D>, c: PairRates<D>| PairRates {
                     dvdt: v.dvdt,
                     dthermal_dt: v.dthermal_dt + c.dthermal_dt,
                     signal: v.signal.max(c.signal),
-                }
+                };
+                (add(v.0, c.0), add(v.1, c.1))
             }
             None => v,
         }

@@ -32,10 +32,20 @@ impl<L: Law, S: Switch> Viscosity<L, S> {
 impl<L: Law, S: Switch, const D: usize> PairTerm<D> for Viscosity<L, S> {
     #[inline(always)]
     fn rates(&self, pair: &Pair<'_, D>) -> PairRates<D> {
+        self.rates_both(pair).0
+    }
+
+    /// Π_ij, the signal speed and ∇W̄_ij are symmetric in i ↔ j, so both
+    /// sides share them: dv_i/dt = −m_j Π_ij ∇_i W̄_ij and dv_j/dt =
+    /// +m_i Π_ij ∇_i W̄_ij (momentum conserved pair by pair), and the heating
+    /// ½ m Π_ij v_ij·∇_i W̄_ij takes the other particle's mass on each side
+    /// (Monaghan 1997; seed).
+    #[inline(always)]
+    fn rates_both(&self, pair: &Pair<'_, D>) -> (PairRates<D>, PairRates<D>) {
         let v_dot_r = pair.v_ij.dot(&pair.dx);
         if v_dot_r >= 0.0 {
             // Receding or at rest: no viscosity, no heating.
-            return PairRates::zero();
+            return (PairRates::zero(), PairRates::zero());
         }
         let p = pair.particles;
         let (i, j) = (pair.i, pair.j);
@@ -51,17 +61,24 @@ impl<L: Law, S: Switch, const D: usize> PairTerm<D> for Viscosity<L, S> {
         let (pi, signal) = self.law.pi(&state);
         let pi = pi * 0.5 * (self.switch.limiter(i) + self.switch.limiter(j));
         let grad_bar = (pair.grad_i + pair.grad_j) * 0.5;
-        let m_j = p.m[j];
-        // du_i/dt|visc = ½ Σ m_j Π_ij v_ij·∇_i W̄_ij.
-        let heat = 0.5 * m_j * pi * pair.v_ij.dot(&grad_bar);
-        let dthermal_dt = match p.formulation {
+        let (m_i, m_j) = (p.m[i], p.m[j]);
+        let work = 0.5 * pi * pair.v_ij.dot(&grad_bar);
+        // du/dt|visc = ½ Σ m Π_ij v_ij·∇_i W̄_ij on both sides.
+        let thermal = |k: usize, heat: f64| match p.formulation {
             Formulation::Energy => heat,
-            Formulation::Entropy => (self.gamma - 1.0) / p.rho[i].powf(self.gamma - 1.0) * heat,
+            Formulation::Entropy => (self.gamma - 1.0) / p.rho[k].powf(self.gamma - 1.0) * heat,
         };
-        PairRates {
-            dvdt: grad_bar * (-m_j * pi),
-            dthermal_dt,
-            signal,
-        }
+        (
+            PairRates {
+                dvdt: grad_bar * (-m_j * pi),
+                dthermal_dt: thermal(i, m_j * work),
+                signal,
+            },
+            PairRates {
+                dvdt: grad_bar * (m_i * pi),
+                dthermal_dt: thermal(j, m_i * work),
+                signal,
+            },
+        )
     }
 }

@@ -747,3 +747,57 @@ fn switch_state_round_trips_and_a_misfit_state_is_refused() {
     };
     assert_eq!(b.set_state(bad_factor).unwrap_err().name(), "factor");
 }
+
+#[test]
+fn both_sides_of_a_pair_agree_with_each_sides_rates() {
+    // The pair-once force loop takes both sides from `rates_both`: it must
+    // be `rates` from i and from j, in both formulations, with a switch,
+    // the signal-velocity law and conduction.
+    for formulation in [Formulation::Energy, Formulation::Entropy] {
+        let mut p = state::<2>(200, 31, formulation);
+        forces(&mut p, &());
+        let cfg: ViscosityConfig = toml::from_str(
+            r#"
+            law = { name = "signal-velocity" }
+            switch = { name = "balsara", alpha = 1.0 }
+            conductivity = 0.5
+            "#,
+        )
+        .unwrap();
+        let mut visc = cfg.build(p.len(), GAMMA).unwrap();
+        visc.viscosity.switch.update(&p);
+        let k = CubicSpline;
+        let mut compared = 0;
+        for i in 0..p.len() {
+            for j in 0..p.len() {
+                let dx = p.x[i] - p.x[j];
+                let r = dx.norm();
+                if i == j || r >= 2.0 * p.h[i].max(p.h[j]) {
+                    continue;
+                }
+                let pair = Pair {
+                    i,
+                    j,
+                    dx,
+                    r,
+                    v_ij: p.v[i] - p.v[j],
+                    grad_i: k.grad_w(&dx, r, p.h[i]),
+                    grad_j: k.grad_w(&dx, r, p.h[j]),
+                    particles: &p,
+                };
+                let (to_i, to_j) = visc.rates_both(&pair);
+                for (got, want) in [
+                    (to_i, visc.rates(&pair)),
+                    (to_j, visc.rates(&pair.swapped())),
+                ] {
+                    let scale = want.dvdt.norm() + want.dthermal_dt.abs() + 1e-300;
+                    assert!((got.dvdt - want.dvdt).norm() <= 1e-14 * scale, "{i}-{j}");
+                    assert!((got.dthermal_dt - want.dthermal_dt).abs() <= 1e-14 * scale);
+                    assert_eq!(got.signal, want.signal);
+                }
+                compared += (to_i.dvdt.norm() > 0.0) as usize;
+            }
+        }
+        assert!(compared > 100, "{compared} viscous pairs");
+    }
+}
