@@ -140,6 +140,11 @@ struct Bounds<const D: usize> {
     lo: Vec<[f32; D]>,
     hi: Vec<[f32; D]>,
     r_max: Vec<f32>,
+    /// How far any dense cell's box reaches past the cell's own extent
+    /// (the particles' motion since the build).
+    spill: f64,
+    /// The largest radius.
+    r_top: f64,
 }
 
 #[inline(always)]
@@ -1157,6 +1162,8 @@ impl<const D: usize> NeighbourGrid<D> {
             lo: vec![[0.0; D]; n_dense],
             hi: vec![[0.0; D]; n_dense],
             r_max: vec![0.0; n_dense],
+            spill: 0.0,
+            r_top: 0.0,
         };
         bounds
             .lo
@@ -1182,6 +1189,25 @@ impl<const D: usize> NeighbourGrid<D> {
                 *hi = h.map(round_up_f32);
                 *r_max = round_up_f32(r);
             });
+        let n_d = 1u64 << self.level_dense;
+        bounds.spill = (0..n_dense)
+            .into_par_iter()
+            .with_min_len(1024)
+            .filter(|&c| self.offsets[c] < self.offsets[c + 1])
+            .map(|c| {
+                let cell = decode::<D>(c as u64);
+                let mut spill = 0.0_f64;
+                for (a, &ca) in cell.iter().enumerate() {
+                    let w = self.extent[a] / n_d as f64;
+                    let lo = self.origin[a] + ca as f64 * w;
+                    spill = spill
+                        .max(lo - bounds.lo[c][a] as f64)
+                        .max(bounds.hi[c][a] as f64 - (lo + w));
+                }
+                spill
+            })
+            .reduce(|| 0.0, f64::max);
+        bounds.r_top = bounds.r_max.iter().copied().fold(0.0, f32::max) as f64;
         Ok(Pruned {
             grid: self,
             positions,
@@ -1288,15 +1314,15 @@ pub fn permuted<T: Clone>(data: &[T], perm: &[u32]) -> Vec<T> {
 }
 
 /// The schedule of a loop that evaluates each pair once and writes to
-/// both particles ([`Pruned::par_pairs_once`]): the particles, as runs of
-/// cell-order ranks, grouped into blocks of whole dense cells at least as
-/// wide as any pair can reach, and the blocks coloured into phases.
+/// both particles ([`Pruned::par_pairs_once`]): the non-empty dense cells,
+/// grouped into blocks at least as wide as any pair can reach, and the
+/// blocks coloured into phases.
 ///
-/// A block spans at least w = R + 2s on every axis, where R is the largest
-/// reach (radius plus skin s) at the build: positions move and radii grow
-/// by at most s in total, so two particles that are symmetric neighbours
-/// were less than w apart at the build, and lie in the same block or in
-/// adjacent ones. Colours repeat with period 3 along each axis, so two
+/// A block spans at least ⌈w/Δ⌉ dense cells (of width Δ) on every axis,
+/// where w = R + 2σ, R the largest radius and σ how far any particle has
+/// left its dense cell since the build: two particles that are symmetric
+/// neighbours sit in dense cells at most ⌈w/Δ⌉ apart, so in the same block
+/// or in adjacent ones. Colours repeat with period 3 along each axis, so two
 /// blocks of one colour are at least 3 blocks apart on some axis and their
 /// neighbourhoods (the block and its adjacent blocks) are disjoint; on a
 /// periodic axis whose block count is not a multiple of 3 the last one or
@@ -1304,9 +1330,10 @@ pub fn permuted<T: Clone>(data: &[T], perm: &[u32]) -> Vec<T> {
 /// Hence at most 5^D phases.
 #[derive(Debug, Clone)]
 pub struct PairSweep {
-    /// Runs of ranks [lo, hi), block after block.
-    runs: Vec<(u32, u32)>,
-    /// Start of each block in `runs`, plus the end.
+    /// Dense cells (Morton keys), block after block, each block's in key
+    /// order (so its particles in cell order).
+    cells: Vec<u32>,
+    /// Start of each block in `cells`, plus the end.
     blocks: Vec<u32>,
     /// Start of each phase in `blocks`, plus the end.
     phases: Vec<u32>,
@@ -1328,9 +1355,10 @@ impl PairSweep {
         self.blocks.len() - 1
     }
 
-    /// The rank runs [lo, hi) of block `b`, in cell order.
-    pub fn block(&self, b: usize) -> &[(u32, u32)] {
-        &self.runs[self.blocks[b] as usize..self.blocks[b + 1] as usize]
+    /// The dense cells (keys at the grid's dense level) of block `b`, in
+    /// cell order.
+    pub fn block(&self, b: usize) -> &[u32] {
+        &self.cells[self.blocks[b] as usize..self.blocks[b + 1] as usize]
     }
 }
 
@@ -1345,12 +1373,22 @@ fn axis_colour(b: usize, n: usize, periodic: bool) -> usize {
 }
 
 impl<const D: usize> NeighbourGrid<D> {
-    /// The schedule of [`Pruned::par_pairs_once`] for this grid (see
-    /// [`PairSweep`]): O(dense cells), no per-particle storage.
-    pub fn pair_sweep(&self) -> PairSweep {
+    /// The cell-order ranks of the particles in dense cell `key` (a key of
+    /// [`PairSweep::block`]); empty for a key past the table.
+    ///
+    /// The dense level's cells are the atoms of [`Pruned::pair_sweep`].
+    pub fn dense_cell(&self, key: u32) -> std::ops::Range<usize> {
+        let k = key as usize;
+        if k + 1 >= self.offsets.len() {
+            return 0..0;
+        }
+        self.offsets[k] as usize..self.offsets[k + 1] as usize
+    }
+
+    /// The schedule of a pair-once sweep whose pairs span less than `w`
+    /// (see [`Pruned::pair_sweep`]).
+    fn sweep_for(&self, w: f64) -> PairSweep {
         let n_d = 1usize << self.level_dense;
-        let reach = self.reach_max[0][0] as f64;
-        let w = reach + 2.0 * self.skin;
         let mut per_block = [1usize; D];
         let mut n_blocks = [1usize; D];
         for a in 0..D {
@@ -1375,31 +1413,22 @@ impl<const D: usize> NeighbourGrid<D> {
             .collect();
         cells.sort_unstable();
         let mut sweep = PairSweep {
-            runs: Vec::new(),
+            cells: Vec::with_capacity(cells.len()),
             blocks: Vec::new(),
             phases: Vec::new(),
         };
         let mut last: Option<(u32, u32)> = None;
         for &(phase, block, k) in &cells {
-            let (lo, hi) = (self.offsets[k as usize], self.offsets[k as usize + 1]);
             if last.map(|l| l.0) != Some(phase) {
                 sweep.phases.push(sweep.blocks.len() as u32);
             }
             if last != Some((phase, block)) {
-                sweep.blocks.push(sweep.runs.len() as u32);
-                sweep.runs.push((lo, hi));
-            } else {
-                // Consecutive dense cells of a block merge into one run.
-                let run = sweep.runs.last_mut().expect("a block has a run");
-                if run.1 == lo {
-                    run.1 = hi;
-                } else {
-                    sweep.runs.push((lo, hi));
-                }
+                sweep.blocks.push(sweep.cells.len() as u32);
             }
+            sweep.cells.push(k);
             last = Some((phase, block));
         }
-        sweep.blocks.push(sweep.runs.len() as u32);
+        sweep.blocks.push(sweep.cells.len() as u32);
         sweep.phases.push(sweep.blocks.len() as u32 - 1);
         sweep
     }
@@ -1415,6 +1444,90 @@ pub struct Pruned<'a, const D: usize> {
     positions: &'a [SVector<f64, D>],
     radii: &'a [f64],
     bounds: Bounds<D>,
+}
+
+/// Most dense cells in the stencil of a cell-pair sweep; beyond it each
+/// particle queries on its own. The 64^3 uniform box needs 7^3 = 343.
+const MAX_CELL_PAIRS: i64 = 1000;
+
+/// A dense cell near the one being swept: its run of ranks, its key and
+/// the image shift that brings it next to the swept cell.
+#[derive(Debug, Clone, Copy)]
+struct NearCell<const D: usize> {
+    lo: u32,
+    hi: u32,
+    cell: u32,
+    shift: SVector<f64, D>,
+}
+
+/// The pair partners of one dense cell's particles in a pair-once sweep
+/// ([`Pruned::par_pairs_once`]): the dense cells at or after it in cell
+/// order whose bounding boxes come within a pair's reach of its own, found
+/// once for all its particles (the cell pairs of SWIFT's tasks), so each
+/// particle tests only those cells' boxes and particles.
+#[derive(Debug)]
+pub struct CellPairs<'a, const D: usize> {
+    view: &'a Pruned<'a, D>,
+    kept: Vec<NearCell<D>>,
+    /// The stencil is too wide for cell pairs: each particle queries alone.
+    fallback: bool,
+}
+
+impl<const D: usize> CellPairs<'_, D> {
+    /// Calls `f(j, r_i − r_j, |r_ij|)` for every symmetric neighbour j
+    /// (|r_ij| < max(r_i, r_j)) of the particle at cell-order `rank` (a
+    /// particle of this cell) that comes after it in cell order: the pairs
+    /// of [`Pruned::symmetric_after`], in cell order of j (in that query's
+    /// order where the stencil is too wide for cell pairs). Returns the
+    /// distance evaluations.
+    #[inline]
+    pub fn after<F>(&self, rank: usize, mut f: F) -> usize
+    where
+        F: FnMut(usize, &SVector<f64, D>, f64),
+    {
+        let view = self.view;
+        if self.fallback {
+            return view.symmetric_after_unchecked(rank, f);
+        }
+        let g = view.grid;
+        let (positions, radii, b) = (view.positions, view.radii, &view.bounds);
+        let i = g.order[rank] as usize;
+        let (x, r_i) = (positions[i], radii[i]);
+        let probe = Probe {
+            x,
+            rel: [0.0; D],
+            full: [false; D],
+            any_full: false,
+        };
+        let limit2 = |j: usize| {
+            let r = r_i.max(radii[j]);
+            r * r
+        };
+        let mut accept = |j, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
+        let mut evaluated = 0;
+        for near in &self.kept {
+            let lo = (near.lo as usize).max(rank + 1);
+            let hi = near.hi as usize;
+            if lo >= hi {
+                continue;
+            }
+            let k = near.cell as usize;
+            let xs = x - near.shift;
+            let mut d2 = 0.0;
+            for a in 0..D {
+                let d = (b.lo[k][a] as f64 - xs[a])
+                    .max(xs[a] - b.hi[k][a] as f64)
+                    .max(0.0);
+                d2 += d * d;
+            }
+            let reach = r_i.max(b.r_max[k] as f64);
+            if d2 * (1.0 - 1e-12) >= reach * reach {
+                continue;
+            }
+            evaluated += g.scan_run(&probe, &near.shift, lo, hi, positions, limit2, &mut accept);
+        }
+        evaluated
+    }
 }
 
 impl<const D: usize> Pruned<'_, D> {
@@ -1480,20 +1593,23 @@ impl<const D: usize> Pruned<'_, D> {
         )
     }
 
-    /// Runs `body(rank, i)` for the particle i at every cell-order rank,
-    /// on the grid's [`NeighbourGrid::pair_sweep`] schedule: phase after phase, the blocks of a phase
-    /// in parallel, the particles of a block one after another in cell
-    /// order. Two blocks of one phase never touch the same particle, as i
-    /// or as a symmetric neighbour, so a body that takes i's pairs from
-    /// [`Pruned::symmetric_after`]`(rank, ..)` and adds each pair's terms
-    /// to both particles' sums writes every sum from one thread at a time,
-    /// in the same order on any number of threads. Returns the sum of what
-    /// the bodies return (e.g. their distance evaluations).
+    /// Runs `body(cell, rank, i)` for the particle i at every cell-order
+    /// rank, on the grid's [`NeighbourGrid::pair_sweep`] schedule: phase
+    /// after phase, the blocks of a phase in parallel, the particles of a
+    /// block one after another in cell order. `cell.after(rank, f)` calls
+    /// `f(j, r_i − r_j, |r_ij|)` for i's pairs with the particles after it
+    /// in cell order ([`CellPairs::after`]). Two blocks of one phase never
+    /// touch the same particle, as i or as a neighbour, so a body that adds
+    /// each pair's terms to both particles' sums writes every sum from one
+    /// thread at a time, in the same order on any number of threads.
+    /// Returns the sum of what the bodies return (e.g. their distance
+    /// evaluations).
     pub fn par_pairs_once<B>(&self, body: B) -> u64
     where
-        B: Fn(usize, usize) -> u64 + Sync,
+        B: Fn(&CellPairs<'_, D>, usize, usize) -> u64 + Sync,
     {
-        let sweep = self.grid.pair_sweep();
+        let sweep = self.pair_sweep();
+        let stencil = self.cell_stencil();
         let order = &self.grid.order;
         let mut total = 0;
         for phase in 0..sweep.phases() {
@@ -1502,10 +1618,21 @@ impl<const D: usize> Pruned<'_, D> {
                 .into_par_iter()
                 .map(|b| {
                     let mut sum = 0;
-                    for &(lo, hi) in sweep.block(b) {
-                        let lo = lo as usize;
-                        for (k, &i) in order[lo..hi as usize].iter().enumerate() {
-                            sum += body(lo + k, i as usize);
+                    let mut cell = CellPairs {
+                        view: self,
+                        kept: Vec::new(),
+                        fallback: stencil.is_none(),
+                    };
+                    for &key in sweep.block(b) {
+                        if let Some(st) = &stencil {
+                            self.near_cells(key, st, &mut cell.kept);
+                        }
+                        let (lo, hi) = (
+                            self.grid.offsets[key as usize] as usize,
+                            self.grid.offsets[key as usize + 1] as usize,
+                        );
+                        for (k, &i) in order[lo..hi].iter().enumerate() {
+                            sum += body(&cell, lo + k, i as usize);
                         }
                     }
                     sum
@@ -1513,6 +1640,102 @@ impl<const D: usize> Pruned<'_, D> {
                 .sum::<u64>();
         }
         total
+    }
+
+    /// The width w = R + 2σ that no pair spans in dense cells: R the largest
+    /// radius, σ how far particles have left their dense cells since the
+    /// build. Two particles in dense cells more than ⌈w/Δ⌉ apart along an
+    /// axis (Δ the dense cell width) are farther apart than R.
+    fn pair_width(&self) -> f64 {
+        // A hair of slack over the f32 rounding of the bounds.
+        (self.bounds.r_top + 2.0 * self.bounds.spill) * (1.0 + 1e-9)
+    }
+
+    /// The schedule of [`Pruned::par_pairs_once`] (see [`PairSweep`]) for
+    /// this view's positions and radii: O(dense cells), no per-particle
+    /// storage.
+    pub fn pair_sweep(&self) -> PairSweep {
+        self.grid.sweep_for(self.pair_width())
+    }
+
+    /// Half-width in dense cells, per axis, of the stencil of dense cells
+    /// that can hold a pair partner of a dense cell's particles (see
+    /// [`Pruned::pair_width`]); `None` where cell
+    /// pairs do not pay (more than [`MAX_CELL_PAIRS`] stencil cells, as with
+    /// widely varying radii) or the stencil would wrap a periodic axis onto
+    /// itself.
+    fn cell_stencil(&self) -> Option<[i64; D]> {
+        let g = self.grid;
+        let n_d = 1i64 << g.level_dense;
+        let w = self.pair_width();
+        let mut half = [0i64; D];
+        let mut cells = 1i64;
+        for (a, h) in half.iter_mut().enumerate() {
+            let s = (w / (g.extent[a] / n_d as f64)).ceil() as i64;
+            if g.period[a] > 0.0 && 2 * s + 1 > n_d {
+                return None;
+            }
+            *h = s;
+            cells = cells.saturating_mul(2 * s.min(n_d) + 1);
+        }
+        (cells <= MAX_CELL_PAIRS).then_some(half)
+    }
+
+    /// The dense cells after dense cell `key` in cell order (and `key`
+    /// itself) whose particles' bounding box comes within a pair's reach of
+    /// its own: (run, cell, image shift), in cell order, into `kept`.
+    fn near_cells(&self, key: u32, half: &[i64; D], kept: &mut Vec<NearCell<D>>) {
+        kept.clear();
+        let g = self.grid;
+        let b = &self.bounds;
+        let a = key as usize;
+        if g.offsets[a] == g.offsets[a + 1] {
+            return;
+        }
+        let n_d = 1i64 << g.level_dense;
+        let c = decode::<D>(key as u64);
+        let count: [i64; D] = std::array::from_fn(|ax| 2 * half[ax] + 1);
+        g.odometer(&count, |idx| {
+            let mut cell = [0u32; D];
+            let mut shift = SVector::<f64, D>::zeros();
+            for ax in 0..D {
+                let mut u = c[ax] as i64 + idx[ax] - half[ax];
+                if u < 0 || u >= n_d {
+                    if g.period[ax] == 0.0 {
+                        return;
+                    }
+                    shift[ax] = if u < 0 { -g.period[ax] } else { g.period[ax] };
+                    u = u.rem_euclid(n_d);
+                }
+                cell[ax] = u as u32;
+            }
+            let k = encode::<D>(&cell) as usize;
+            let (lo, hi) = (g.offsets[k], g.offsets[k + 1]);
+            if k < a || lo == hi {
+                return;
+            }
+            // Box-to-box distance, the other cell in its image.
+            let mut d2 = 0.0;
+            for ax in 0..D {
+                let (lo_b, hi_b) = (
+                    b.lo[k][ax] as f64 + shift[ax],
+                    b.hi[k][ax] as f64 + shift[ax],
+                );
+                let (lo_a, hi_a) = (b.lo[a][ax] as f64, b.hi[a][ax] as f64);
+                let d = (lo_b - hi_a).max(lo_a - hi_b).max(0.0);
+                d2 += d * d;
+            }
+            let reach = b.r_max[a].max(b.r_max[k]) as f64;
+            if d2 * (1.0 - 1e-12) < reach * reach {
+                kept.push(NearCell {
+                    lo,
+                    hi,
+                    cell: k as u32,
+                    shift,
+                });
+            }
+        });
+        kept.sort_unstable_by_key(|n| n.lo);
     }
 
     /// The grid this view queries.

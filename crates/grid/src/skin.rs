@@ -2,6 +2,7 @@
 
 use crate::{GridError, SimBox};
 use nalgebra::SVector;
+use rayon::prelude::*;
 
 /// Tracks how far particles may have moved, and radii grown, since the last
 /// build, against the skin the grid was built with.
@@ -197,18 +198,21 @@ impl<const D: usize> GridCache<D> {
             return false;
         }
         // Plain distance, not the minimum image: a wrap is a jump.
+        // Maxima: the same in any order, so reduced in parallel.
         let moved = self
             .positions
-            .iter()
+            .par_iter()
             .zip(positions)
+            .with_min_len(4096)
             .map(|(a, b)| (b - a).norm())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let grown = self
             .radii
-            .iter()
+            .par_iter()
             .zip(radii)
+            .with_min_len(4096)
             .map(|(a, b)| b - a)
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         // NaN compares false: rebuild (and let the build report it).
         moved + grown <= self.skin
     }

@@ -87,16 +87,20 @@ fn check_sweep<const D: usize>(
         .map(|i| neighbours[i].iter().filter(|&&j| rank[j] > rank[i]).count())
         .sum();
     assert_eq!(pairs, want);
-    let sweep = grid.pair_sweep();
+    let sweep = view.pair_sweep();
     let mut covered = vec![false; n];
     for phase in 0..sweep.phases() {
         let mut touched = vec![usize::MAX; n];
         for b in sweep.blocks(phase) {
             let mut last = 0;
-            for &(lo, hi) in sweep.block(b) {
-                assert!(lo < hi && lo >= last, "runs of block {b} in cell order");
-                last = hi;
-                for k in lo as usize..hi as usize {
+            for &key in sweep.block(b) {
+                let run = grid.dense_cell(key);
+                assert!(
+                    run.start < run.end && run.start >= last,
+                    "cells of block {b} in cell order"
+                );
+                last = run.end;
+                for k in run {
                     assert!(!covered[k], "rank {k} twice");
                     covered[k] = true;
                     let i = order[k] as usize;
@@ -114,7 +118,28 @@ fn check_sweep<const D: usize>(
     }
     assert!(covered.iter().all(|&c| c), "every rank in a block");
     assert!(sweep.phases() <= 5usize.pow(D as u32));
-    assert_eq!(view.par_pairs_once(|_, _| 1), n as u64);
+    // The sweep itself: every rank once, with the pairs of
+    // `symmetric_after` (in cell order of j with cell pairs, else in the
+    // query's order).
+    let seen = std::sync::Mutex::new(vec![None; n]);
+    let visited = view.par_pairs_once(|cell, k, i| {
+        assert_eq!(order[k] as usize, i);
+        let mut got = Vec::new();
+        cell.after(k, |j, dx, d| got.push((j, *dx, d)));
+        let old = seen.lock().unwrap()[k].replace(got);
+        assert!(old.is_none(), "rank {k} twice");
+        1
+    });
+    assert_eq!(visited, n as u64);
+    for (k, got) in seen.into_inner().unwrap().into_iter().enumerate() {
+        let mut want = Vec::new();
+        view.symmetric_after(k, |j, dx, d| want.push((j, *dx, d)))
+            .unwrap();
+        want.sort_by_key(|w| rank[w.0]);
+        let mut got = got.expect("every rank");
+        got.sort_by_key(|g| rank[g.0]);
+        assert_eq!(got, want, "rank {k}");
+    }
 }
 
 fn check_set<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], skin: f64) {
@@ -374,9 +399,12 @@ fn a_lattice_sweep_has_phases_of_many_blocks() {
     let r = vec![0.03; x0.len()];
     let skin = 0.005;
     let grid = NeighbourGrid::build(&simbox, &x0, &r, skin).unwrap();
-    let sweep = grid.pair_sweep();
-    assert_eq!(sweep.phases(), 16);
-    assert_eq!(sweep.block_count(), 256);
+    // At the build positions w = R = 0.03, under one dense cell (1/32):
+    // blocks of one cell, 32 per axis, 5 colours per axis (30 in period
+    // 3, and two of their own for the wrap).
+    let sweep = grid.pruned(&x0, &r).unwrap().pair_sweep();
+    assert_eq!(sweep.phases(), 25);
+    assert_eq!(sweep.block_count(), 1024);
     let x1: Vec<SVector<f64, 2>> = x0
         .iter()
         .enumerate()

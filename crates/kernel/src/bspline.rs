@@ -10,6 +10,14 @@
 
 use crate::{dim_index, Kernel};
 
+/// `a` if `c`, else `b`, as a select rather than a branch.
+#[inline(always)]
+fn select(c: bool, a: f64, b: f64) -> f64 {
+    // Blend by mask: compiles to a compare and bitwise ops, or a blend.
+    let mask = (c as u64).wrapping_neg();
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}
+
 /// (a − q)_+ : the truncated power base.
 #[inline(always)]
 fn tp(a: f64, q: f64) -> f64 {
@@ -49,36 +57,35 @@ impl<const D: usize> Kernel<D> for CubicSpline {
     // convolved unit boxes (4/12).
     const SECOND_MOMENT: f64 = [1.0 / 3.0, 31.0 / 49.0, 9.0 / 10.0][dim_index(D)];
 
+    // Both pieces are evaluated and one selected, without a branch: pair
+    // loops meet q < 1 and q ≥ 1 in no predictable order.
     #[inline(always)]
     fn shape(q: f64) -> f64 {
-        if q < 1.0 {
-            // 1 − 3q²/2 + 3q³/4
-            1.0 + q * q * (-1.5 + 0.75 * q)
-        } else {
-            let t = tp(2.0, q);
-            0.25 * (t * t * t)
-        }
+        // 1 − 3q²/2 + 3q³/4
+        let inner = 1.0 + q * q * (-1.5 + 0.75 * q);
+        let t = tp(2.0, q);
+        let outer = 0.25 * (t * t * t);
+        select(q < 1.0, inner, outer)
     }
 
     #[inline(always)]
     fn shape_deriv(q: f64) -> f64 {
-        if q < 1.0 {
-            q * (-3.0 + 2.25 * q)
-        } else {
-            let t = tp(2.0, q);
-            -0.75 * (t * t)
-        }
+        let inner = q * (-3.0 + 2.25 * q);
+        let t = tp(2.0, q);
+        let outer = -0.75 * (t * t);
+        select(q < 1.0, inner, outer)
     }
 
     #[inline(always)]
     fn shape_and_deriv(q: f64) -> (f64, f64) {
-        if q < 1.0 {
-            (1.0 + q * q * (-1.5 + 0.75 * q), q * (-3.0 + 2.25 * q))
-        } else {
-            let t = tp(2.0, q);
-            let t2 = t * t;
-            (0.25 * t2 * t, -0.75 * t2)
-        }
+        let inner = (1.0 + q * q * (-1.5 + 0.75 * q), q * (-3.0 + 2.25 * q));
+        let t = tp(2.0, q);
+        let t2 = t * t;
+        let near = q < 1.0;
+        (
+            select(near, inner.0, 0.25 * t2 * t),
+            select(near, inner.1, -0.75 * t2),
+        )
     }
 }
 

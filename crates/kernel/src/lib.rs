@@ -102,6 +102,17 @@ pub struct KernelValue {
     pub dw_dh: f64,
 }
 
+/// The factors of W(r, h) that depend on h alone, 1/h and σ_d h^-d, for
+/// loops that evaluate many pairs at one h ([`Kernel::scale`]): the `_at`
+/// methods then cost no division, with the same bits as the plain ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scale {
+    /// 1/h.
+    pub h_inv: f64,
+    /// σ_d h^-d.
+    pub norm: f64,
+}
+
 /// A smoothing kernel W(r, h) = σ_d h^-d f(r/h) in `D` dimensions.
 ///
 /// Implementors give the shape f and its derivative on q ≥ 0 and the
@@ -155,8 +166,23 @@ pub trait Kernel<const D: usize>: Copy + Default + Send + Sync + std::fmt::Debug
     /// ∂W/∂r = σ_d h^-(d+1) f'(q).
     #[inline(always)]
     fn dw_dr(&self, r: f64, h: f64) -> f64 {
+        self.dw_dr_at(r, self.scale(h))
+    }
+
+    /// The h-factors of the kernel at `h` (one division, for many pairs).
+    #[inline(always)]
+    fn scale(&self, h: f64) -> Scale {
         let h_inv = 1.0 / h;
-        Self::SIGMA * inv_pow::<D>(h_inv) * h_inv * Self::shape_deriv(r * h_inv)
+        Scale {
+            h_inv,
+            norm: Self::SIGMA * inv_pow::<D>(h_inv),
+        }
+    }
+
+    /// [`Kernel::dw_dr`] with h given by its [`Scale`].
+    #[inline(always)]
+    fn dw_dr_at(&self, r: f64, s: Scale) -> f64 {
+        s.norm * s.h_inv * Self::shape_deriv(r * s.h_inv)
     }
 
     /// ∂W/∂h = −σ_d h^-(d+1) [d f(q) + q f'(q)], which is the identity
@@ -170,10 +196,15 @@ pub trait Kernel<const D: usize>: Copy + Default + Send + Sync + std::fmt::Debug
     /// W, ∂W/∂r and ∂W/∂h in one evaluation of the shape.
     #[inline(always)]
     fn eval(&self, r: f64, h: f64) -> KernelValue {
-        let h_inv = 1.0 / h;
+        self.eval_at(r, self.scale(h))
+    }
+
+    /// [`Kernel::eval`] with h given by its [`Scale`].
+    #[inline(always)]
+    fn eval_at(&self, r: f64, s: Scale) -> KernelValue {
+        let (h_inv, norm) = (s.h_inv, s.norm);
         let q = r * h_inv;
         let (f, df) = Self::shape_and_deriv(q);
-        let norm = Self::SIGMA * inv_pow::<D>(h_inv);
         let norm1 = norm * h_inv;
         KernelValue {
             w: norm * f,
@@ -187,8 +218,14 @@ pub trait Kernel<const D: usize>: Copy + Default + Send + Sync + std::fmt::Debug
     /// vanishes by symmetry.
     #[inline(always)]
     fn grad_w(&self, dx: &SVector<f64, D>, r: f64, h: f64) -> SVector<f64, D> {
+        self.grad_w_at(dx, r, self.scale(h))
+    }
+
+    /// [`Kernel::grad_w`] with h given by its [`Scale`].
+    #[inline(always)]
+    fn grad_w_at(&self, dx: &SVector<f64, D>, r: f64, s: Scale) -> SVector<f64, D> {
         if r > 0.0 {
-            dx * (self.dw_dr(r, h) / r)
+            dx * (self.dw_dr_at(r, s) / r)
         } else {
             SVector::zeros()
         }

@@ -80,6 +80,7 @@ struct Candidate<const D: usize> {
 }
 
 /// What one particle's solve produces.
+#[derive(Clone, Copy)]
 struct Solved {
     h: f64,
     rho: f64,
@@ -206,76 +207,127 @@ fn density_core<K: Kernel<D>, const D: usize>(
     let cap = (half_box - skin).max(0.0) * (1.0 - 1e-9);
     let search: Vec<f64> = particles
         .h
-        .iter()
+        .par_iter()
+        .with_min_len(4096)
         .map(|&h| (K::SUPPORT * h * SEARCH_MARGIN).min(cap))
         .collect();
     let grid = cache.get_wrapping(simbox, &mut particles.x, &search)?;
     let p = &*particles;
-    let view = grid.pruned(&p.x, &search)?;
     let every = active.is_none_or(|a| a.len() == n && a.iter().enumerate().all(|(k, &i)| k == i));
-    // Every particle: one pair-once pass at the current h; the particles
-    // it leaves unconverged iterate on their own below.
-    let first = if every {
-        let support: Vec<f64> = p.h.iter().map(|&h| K::SUPPORT * h).collect();
-        let exact = grid.pruned(&p.x, &support)?;
-        Some(first_pass(kernel, &exact, p))
-    } else {
-        None
+    // Every particle: one pair-once pass at the current h, and the
+    // particles it leaves unconverged iterate on their own below; a subset
+    // iterates on its own from the start.
+    let (first, own): (Option<Sums>, Vec<usize>) = match active {
+        Some(active) if !every => (None, active.to_vec()),
+        _ => {
+            let support: Vec<f64> =
+                p.h.par_iter()
+                    .with_min_len(4096)
+                    .map(|&h| K::SUPPORT * h)
+                    .collect();
+            let sums = first_pass(kernel, &grid.pruned(&p.x, &support)?, p);
+            let own = (0..n)
+                .into_par_iter()
+                .with_min_len(4096)
+                .filter(|&i| !confirmed::<D>(p.h[i], p.m[i], config, &sums, i))
+                .collect();
+            (Some(sums), own)
+        }
     };
-    let solve = |buf: &mut Vec<Candidate<D>>, i: usize| {
-        if let Some(sums) = &first {
-            if let Some(done) = converged(p, config, sums, i) {
-                return Ok(done);
+    let view = grid.pruned(&p.x, &search)?;
+    let solved: Vec<Result<Solved, SphError>> = own
+        .par_iter()
+        .with_min_len(64)
+        .map_init(Vec::new, |buf, &i| {
+            solve_one(
+                kernel,
+                &view,
+                p,
+                &search,
+                config,
+                (cap, tight_axis, half_box, skin),
+                i,
+                buf,
+            )
+        })
+        .collect();
+    // The first failure in order leaves the particles unchanged.
+    if let Some(k) = solved.iter().position(|s| s.is_err()) {
+        return Err(solved[k]
+            .as_ref()
+            .map_err(Clone::clone)
+            .err()
+            .expect("an error"));
+    }
+    let solved: Vec<Solved> = solved.into_iter().flatten().collect();
+    // Integer sums and maxima: the same in any order.
+    let (mut max_iterations, mut total_iterations, mut neighbours) =
+        solved.iter().fold((0, 0, 0), |a, s| {
+            (
+                a.0.max(s.iterations),
+                a.1 + s.iterations,
+                a.2 + s.neighbours,
+            )
+        });
+    let mut count = solved.len();
+    if let Some(sums) = &first {
+        let done = n - own.len();
+        if done > 0 {
+            max_iterations = max_iterations.max(1);
+        }
+        total_iterations += done;
+        count += done;
+        neighbours += (0..n)
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(|&i| own.binary_search(&i).is_err())
+            .map(|i| sums.get(i, COUNT) as usize)
+            .sum::<usize>();
+    }
+    let report = DensityReport {
+        max_iterations,
+        total_iterations,
+        mean_neighbours: if count == 0 {
+            0.0
+        } else {
+            neighbours as f64 / count as f64
+        },
+    };
+    drop(view);
+    let set =
+        |s: &Solved, h: &mut f64, rho: &mut f64, f: &mut f64, div: &mut f64, curl: &mut f64| {
+            (*h, *rho, *f, *div, *curl) = (s.h, s.rho, s.f, s.div_v, s.curl_v);
+        };
+    match &first {
+        None => {
+            let p = particles;
+            for (&i, s) in own.iter().zip(&solved) {
+                set(
+                    s,
+                    &mut p.h[i],
+                    &mut p.rho[i],
+                    &mut p.f[i],
+                    &mut p.div_v[i],
+                    &mut p.curl_v[i],
+                );
             }
         }
-        solve_one(
-            kernel,
-            &view,
-            p,
-            &search,
-            config,
-            (cap, tight_axis, half_box, skin),
-            i,
-            buf,
-        )
-    };
-    let solved: Vec<Result<Solved, SphError>> = match active {
-        Some(active) if !every => active
-            .par_iter()
-            .with_min_len(64)
-            .map_init(Vec::new, |buf, &i| solve(buf, i))
-            .collect(),
-        _ => (0..n)
-            .into_par_iter()
-            .with_min_len(64)
-            .map_init(Vec::new, solve)
-            .collect(),
-    };
-    let mut report = DensityReport {
-        max_iterations: 0,
-        total_iterations: 0,
-        mean_neighbours: 0.0,
-    };
-    // Two passes over the results, not a second buffer: the first finds
-    // the first failure (leaving the particles unchanged) and the report,
-    // the second writes.
-    for s in &solved {
-        let s = s.as_ref().map_err(Clone::clone)?;
-        report.max_iterations = report.max_iterations.max(s.iterations);
-        report.total_iterations += s.iterations;
-        report.mean_neighbours += s.neighbours as f64;
-    }
-    if !solved.is_empty() {
-        report.mean_neighbours /= solved.len() as f64;
-    }
-    // Every result is Ok here, so flattening keeps them all, in order.
-    for (k, s) in solved.into_iter().flatten().enumerate() {
-        let i = active.map_or(k, |a| a[k]);
-        particles.h[i] = s.h;
-        particles.rho[i] = s.rho;
-        particles.f[i] = s.f;
-        particles.div_v[i] = s.div_v;
-        particles.curl_v[i] = s.curl_v;
+        Some(sums) => {
+            let p = particles;
+            p.h.par_iter_mut()
+                .zip(p.rho.par_iter_mut())
+                .zip(p.f.par_iter_mut())
+                .zip(p.div_v.par_iter_mut().zip(p.curl_v.par_iter_mut()))
+                .enumerate()
+                .with_min_len(4096)
+                .for_each(|(i, (((h, rho), f), (div, curl)))| {
+                    let s = match own.binary_search(&i) {
+                        Ok(k) => solved[k],
+                        Err(_) => from_first::<D>(*h, sums, i),
+                    };
+                    set(&s, h, rho, f, div, curl);
+                });
+        }
     }
     Ok(report)
 }
@@ -335,13 +387,12 @@ fn first_pass<K: Kernel<D>, const D: usize>(
         }
     });
     let curls = curl_components(D);
-    grid.par_pairs_once(|rank, i| {
+    grid.par_pairs_once(|cell, rank, i| {
         let (h_i, m_i, v_i, x_support) = (p.h[i], p.m[i], p.v[i], K::SUPPORT * p.h[i]);
         let (mut rho, mut drho, mut div, mut count) = (0.0, 0.0, 0.0, 0.0);
         let mut curl = [0.0; 3];
         let mut pairs = 0;
-        // The rank comes from the grid's own schedule: always in range.
-        let _ = grid.symmetric_after(rank, |j, dx, r| {
+        cell.after(rank, |j, dx, r| {
             pairs += 1;
             let (h_j, m_j) = (p.h[j], p.m[j]);
             let v_ij = v_i - p.v[j];
@@ -384,26 +435,29 @@ fn first_pass<K: Kernel<D>, const D: usize>(
     sums
 }
 
-/// Particle i's result from the first pass, if its h already meets the
-/// tolerance there (the test of [`solve_one`]'s first iteration).
-fn converged<const D: usize>(
-    p: &Particles<D>,
+/// Whether the first pass confirms particle i's h (given with its mass):
+/// the tolerance test of [`solve_one`]'s first iteration.
+fn confirmed<const D: usize>(
+    h: f64,
+    m: f64,
     config: &DensityConfig,
     sums: &Sums,
     i: usize,
-) -> Option<Solved> {
-    let (h, rho) = (p.h[i], sums.get(i, RHO));
-    let h_rho = config.eta * (p.m[i] / rho).powf(1.0 / D as f64);
-    if (h - h_rho).abs() / h >= config.tolerance {
-        return None;
-    }
+) -> bool {
+    let h_rho = config.eta * (m / sums.get(i, RHO)).powf(1.0 / D as f64);
+    (h - h_rho).abs() / h < config.tolerance
+}
+
+/// Particle i's result from the first pass at its h ([`finish`]'s sums).
+fn from_first<const D: usize>(h: f64, sums: &Sums, i: usize) -> Solved {
+    let rho = sums.get(i, RHO);
     let omega = 1.0 + h / (D as f64 * rho) * sums.get(i, DRHO_DH);
     let norm = 1.0 / (omega * rho);
     let mut curl2 = 0.0;
     for c in 0..curl_components(D) {
         curl2 += sums.get(i, CURL + c).powi(2);
     }
-    Some(Solved {
+    Solved {
         h,
         rho,
         f: 1.0 / omega,
@@ -411,7 +465,7 @@ fn converged<const D: usize>(
         curl_v: curl2.sqrt() * norm,
         iterations: 1,
         neighbours: sums.get(i, COUNT) as usize,
-    })
+    }
 }
 
 #[allow(clippy::too_many_arguments)]

@@ -3,7 +3,7 @@
 
 use crate::{Eos, Formulation, Particles, SphError};
 use hydrokit_grid::{GridCache, Pruned, SimBox};
-use hydrokit_kernel::Kernel;
+use hydrokit_kernel::{Kernel, Scale};
 use nalgebra::SVector;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
@@ -237,8 +237,9 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     // Checked in order first, so the error names the first bad particle.
     if let Some(i) = particles
         .rho
-        .iter()
-        .position(|rho| !(rho.is_finite() && *rho > 0.0))
+        .par_iter()
+        .with_min_len(4096)
+        .position_first(|rho| !(rho.is_finite() && *rho > 0.0))
     {
         return Err(SphError::InvalidField {
             particle: i,
@@ -261,7 +262,12 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         });
     let energy =
         particles.formulation == Formulation::Energy && matches!(eos, Eos::Adiabatic { .. });
-    let radii: Vec<f64> = particles.h.iter().map(|&h| K::SUPPORT * h).collect();
+    let radii: Vec<f64> = particles
+        .h
+        .par_iter()
+        .with_min_len(4096)
+        .map(|&h| K::SUPPORT * h)
+        .collect();
     let grid = cache.get_wrapping(simbox, &mut particles.x, &radii)?;
     let grid = grid.pruned(&particles.x, &radii)?;
     let n = particles.len();
@@ -363,20 +369,29 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
     let (th, vs) = (D, D + 1);
     let sums = Sums::new(p.len(), D + 2, |i, s| if s == vs { p.c[i] } else { 0.0 });
     let q = p;
-    let a = |i: usize| q.f[i] * q.p[i] / (q.rho[i] * q.rho[i]);
-    let pairs = grid.par_pairs_once(|rank, i| {
-        let (a_i, h_i, m_i, v_i) = (a(i), q.h[i], q.m[i], q.v[i]);
+    // Per particle once, not per pair: f P/ρ² and the kernel's h-factors.
+    let (a, scale): (Vec<f64>, Vec<Scale>) = (0..q.len())
+        .into_par_iter()
+        .with_min_len(4096)
+        .map(|i| {
+            (
+                q.f[i] * q.p[i] / (q.rho[i] * q.rho[i]),
+                kernel.scale(q.h[i]),
+            )
+        })
+        .unzip();
+    let pairs = grid.par_pairs_once(|cell, rank, i| {
+        let (a_i, s_i, m_i, v_i) = (a[i], scale[i], q.m[i], q.v[i]);
         let mut acc = SVector::<f64, D>::zeros();
         let mut work = 0.0;
         let mut extra_thermal = 0.0;
         let mut v_sig = 0.0_f64;
         let mut count = 0u64;
-        // The rank comes from the grid's own schedule: always in range.
-        let _ = grid.symmetric_after(rank, |j, dx, r| {
+        cell.after(rank, |j, dx, r| {
             count += 1;
-            let grad_i = kernel.grad_w(dx, r, h_i);
-            let grad_j = kernel.grad_w(dx, r, q.h[j]);
-            let a_j = a(j);
+            let grad_i = kernel.grad_w_at(dx, r, s_i);
+            let grad_j = kernel.grad_w_at(dx, r, scale[j]);
+            let a_j = a[j];
             // ∇_j = −∇_i for both kernels: the pressure force is equal
             // and opposite, weighted by the other particle's mass.
             let force = grad_i * a_i + grad_j * a_j;

@@ -2,6 +2,7 @@
 
 use crate::{Formulation, SphError};
 use nalgebra::SVector;
+use rayon::prelude::*;
 
 /// SPH particles in `D` dimensions, one `Vec` per field (structure of
 /// arrays, so that a loop over one field streams through memory).
@@ -180,30 +181,38 @@ impl<const D: usize> Particles<D> {
             Formulation::Energy => "u",
             Formulation::Entropy => "A",
         };
-        for i in 0..n {
-            let bad = |field, value, reason| {
-                Err(SphError::InvalidField {
-                    particle: i,
-                    field,
-                    value,
-                    reason,
-                })
-            };
+        // The first bad particle, found in parallel (the error names the
+        // first one, as a serial scan would).
+        let check = |i: usize| -> Option<(&'static str, f64, &'static str)> {
             if let Some(value) = self.x[i].iter().find(|c| !c.is_finite()) {
-                return bad("x", *value, "must be finite");
+                return Some(("x", *value, "must be finite"));
             }
             if let Some(value) = self.v[i].iter().find(|c| !c.is_finite()) {
-                return bad("v", *value, "must be finite");
+                return Some(("v", *value, "must be finite"));
             }
             if !(self.m[i].is_finite() && self.m[i] > 0.0) {
-                return bad("m", self.m[i], "must be finite and > 0");
+                return Some(("m", self.m[i], "must be finite and > 0"));
             }
             if !(self.h[i].is_finite() && self.h[i] > 0.0) {
-                return bad("h", self.h[i], "must be finite and > 0");
+                return Some(("h", self.h[i], "must be finite and > 0"));
             }
             if !(self.thermal[i].is_finite() && self.thermal[i] >= 0.0) {
-                return bad(thermal_name, self.thermal[i], "must be finite and >= 0");
+                return Some((thermal_name, self.thermal[i], "must be finite and >= 0"));
             }
+            None
+        };
+        if let Some(i) = (0..n)
+            .into_par_iter()
+            .with_min_len(4096)
+            .position_first(|i| check(i).is_some())
+        {
+            let (field, value, reason) = check(i).expect("found bad");
+            return Err(SphError::InvalidField {
+                particle: i,
+                field,
+                value,
+                reason,
+            });
         }
         Ok(())
     }
