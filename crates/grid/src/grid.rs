@@ -1447,8 +1447,11 @@ pub struct Pruned<'a, const D: usize> {
 }
 
 /// Most dense cells in the stencil of a cell-pair sweep; beyond it each
-/// particle queries on its own. The 64^3 uniform box needs 7^3 = 343.
+/// particle queries on its own. The 64^3 uniform box needs 5^3 = 125.
 const MAX_CELL_PAIRS: i64 = 1000;
+
+/// Most dense cells per axis in the stencil of a cell-pair sweep.
+const MAX_STENCIL_SPAN: usize = 16;
 
 /// A dense cell near the one being swept: its run of ranks, its key and
 /// the image shift that brings it next to the swept cell.
@@ -1661,9 +1664,9 @@ impl<const D: usize> Pruned<'_, D> {
     /// Half-width in dense cells, per axis, of the stencil of dense cells
     /// that can hold a pair partner of a dense cell's particles (see
     /// [`Pruned::pair_width`]); `None` where cell
-    /// pairs do not pay (more than [`MAX_CELL_PAIRS`] stencil cells, as with
-    /// widely varying radii) or the stencil would wrap a periodic axis onto
-    /// itself.
+    /// pairs do not pay (more than [`MAX_CELL_PAIRS`] stencil cells or
+    /// [`MAX_STENCIL_SPAN`] on an axis, as with widely varying radii) or the
+    /// stencil would wrap a periodic axis onto itself.
     fn cell_stencil(&self) -> Option<[i64; D]> {
         let g = self.grid;
         let n_d = 1i64 << g.level_dense;
@@ -1671,12 +1674,17 @@ impl<const D: usize> Pruned<'_, D> {
         let mut half = [0i64; D];
         let mut cells = 1i64;
         for (a, h) in half.iter_mut().enumerate() {
-            let s = (w / (g.extent[a] / n_d as f64)).ceil() as i64;
+            let s = (w / (g.extent[a] / n_d as f64)).ceil();
+            // NaN (no radius) fails the test too.
+            if s.is_nan() || s > ((MAX_STENCIL_SPAN - 1) / 2) as f64 {
+                return None;
+            }
+            let s = s as i64;
             if g.period[a] > 0.0 && 2 * s + 1 > n_d {
                 return None;
             }
             *h = s;
-            cells = cells.saturating_mul(2 * s.min(n_d) + 1);
+            cells = cells.saturating_mul(2 * s + 1);
         }
         (cells <= MAX_CELL_PAIRS).then_some(half)
     }
@@ -1695,32 +1703,63 @@ impl<const D: usize> Pruned<'_, D> {
         let n_d = 1i64 << g.level_dense;
         let c = decode::<D>(key as u64);
         let count: [i64; D] = std::array::from_fn(|ax| 2 * half[ax] + 1);
-        g.odometer(&count, |idx| {
-            let mut cell = [0u32; D];
-            let mut shift = SVector::<f64, D>::zeros();
-            for ax in 0..D {
-                let mut u = c[ax] as i64 + idx[ax] - half[ax];
+        // Per axis, once per cell: each stencil offset's Morton bits, image
+        // shift, whether it exists (open axes end), and the gap between
+        // this cell's box and the other cell's extent widened by the spill
+        // (no particle of it lies closer), so that most stencil cells are
+        // dismissed by a few table reads, before their bounds are loaded.
+        let mut bits = [[0u64; MAX_STENCIL_SPAN]; D];
+        let mut shift = [[0.0f64; MAX_STENCIL_SPAN]; D];
+        let mut gap2 = [[0.0f64; MAX_STENCIL_SPAN]; D];
+        let mut exists = [[true; MAX_STENCIL_SPAN]; D];
+        for ax in 0..D {
+            let w = g.extent[ax] / n_d as f64;
+            let (lo_a, hi_a) = (b.lo[a][ax] as f64, b.hi[a][ax] as f64);
+            for t in 0..count[ax] as usize {
+                let u = c[ax] as i64 + t as i64 - half[ax];
+                let mut wrapped = u;
                 if u < 0 || u >= n_d {
                     if g.period[ax] == 0.0 {
-                        return;
+                        exists[ax][t] = false;
+                        continue;
                     }
-                    shift[ax] = if u < 0 { -g.period[ax] } else { g.period[ax] };
-                    u = u.rem_euclid(n_d);
+                    shift[ax][t] = if u < 0 { -g.period[ax] } else { g.period[ax] };
+                    wrapped = u.rem_euclid(n_d);
                 }
-                cell[ax] = u as u32;
+                bits[ax][t] = spread::<D>(wrapped as u32) << ax;
+                let cell_lo = g.origin[ax] + u as f64 * w - b.spill;
+                let cell_hi = g.origin[ax] + (u + 1) as f64 * w + b.spill;
+                let d = (cell_lo - hi_a).max(lo_a - cell_hi).max(0.0);
+                gap2[ax][t] = d * d;
             }
-            let k = encode::<D>(&cell) as usize;
-            let (lo, hi) = (g.offsets[k], g.offsets[k + 1]);
-            if k < a || lo == hi {
+        }
+        let reach_top2 = b.r_top * b.r_top;
+        g.odometer(&count, |idx| {
+            let mut k = 0u64;
+            let mut d2 = 0.0;
+            for ax in 0..D {
+                let t = idx[ax] as usize;
+                if !exists[ax][t] {
+                    return;
+                }
+                k |= bits[ax][t];
+                d2 += gap2[ax][t];
+            }
+            let k = k as usize;
+            // Cells before this one in cell order pair with it from their
+            // side; cells beyond any radius hold no partner.
+            if k < a || d2 * (1.0 - 1e-9) >= reach_top2 {
                 return;
             }
+            let (lo, hi) = (g.offsets[k], g.offsets[k + 1]);
+            if lo == hi {
+                return;
+            }
+            let sh = SVector::<f64, D>::from_fn(|ax, _| shift[ax][idx[ax] as usize]);
             // Box-to-box distance, the other cell in its image.
             let mut d2 = 0.0;
             for ax in 0..D {
-                let (lo_b, hi_b) = (
-                    b.lo[k][ax] as f64 + shift[ax],
-                    b.hi[k][ax] as f64 + shift[ax],
-                );
+                let (lo_b, hi_b) = (b.lo[k][ax] as f64 + sh[ax], b.hi[k][ax] as f64 + sh[ax]);
                 let (lo_a, hi_a) = (b.lo[a][ax] as f64, b.hi[a][ax] as f64);
                 let d = (lo_b - hi_a).max(lo_a - hi_b).max(0.0);
                 d2 += d * d;
@@ -1731,7 +1770,7 @@ impl<const D: usize> Pruned<'_, D> {
                     lo,
                     hi,
                     cell: k as u32,
-                    shift,
+                    shift: sh,
                 });
             }
         });

@@ -3,7 +3,7 @@
 
 use crate::{Eos, Formulation, Particles, SphError};
 use hydrokit_grid::{GridCache, Pruned, SimBox};
-use hydrokit_kernel::{Kernel, Scale};
+use hydrokit_kernel::Kernel;
 use nalgebra::SVector;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
@@ -369,19 +369,14 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
     let (th, vs) = (D, D + 1);
     let sums = Sums::new(p.len(), D + 2, |i, s| if s == vs { p.c[i] } else { 0.0 });
     let q = p;
-    // Per particle once, not per pair: f P/ρ² and the kernel's h-factors.
-    let (a, scale): (Vec<f64>, Vec<Scale>) = (0..q.len())
+    // f P/ρ² once per particle, not per pair.
+    let a: Vec<f64> = (0..q.len())
         .into_par_iter()
         .with_min_len(4096)
-        .map(|i| {
-            (
-                q.f[i] * q.p[i] / (q.rho[i] * q.rho[i]),
-                kernel.scale(q.h[i]),
-            )
-        })
-        .unzip();
+        .map(|i| q.f[i] * q.p[i] / (q.rho[i] * q.rho[i]))
+        .collect();
     let pairs = grid.par_pairs_once(|cell, rank, i| {
-        let (a_i, s_i, m_i, v_i) = (a[i], scale[i], q.m[i], q.v[i]);
+        let (a_i, s_i, m_i, v_i) = (a[i], kernel.scale(q.h[i]), q.m[i], q.v[i]);
         let mut acc = SVector::<f64, D>::zeros();
         let mut work = 0.0;
         let mut extra_thermal = 0.0;
@@ -390,7 +385,7 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
         cell.after(rank, |j, dx, r| {
             count += 1;
             let grad_i = kernel.grad_w_at(dx, r, s_i);
-            let grad_j = kernel.grad_w_at(dx, r, scale[j]);
+            let grad_j = kernel.grad_w(dx, r, q.h[j]);
             let a_j = a[j];
             // ∇_j = −∇_i for both kernels: the pressure force is equal
             // and opposite, weighted by the other particle's mass.
