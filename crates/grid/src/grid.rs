@@ -1569,7 +1569,7 @@ impl<const D: usize> Pruned<'_, D> {
     /// [`Pruned::symmetric_one`]. Over every rank this visits each pair
     /// exactly once, from the side that comes first in cell order: the
     /// query behind a loop that evaluates a pair once and applies it to
-    /// both particles (see [`NeighbourGrid::pair_sweep`]). Returns the
+    /// both particles (see [`Pruned::pair_sweep`]). Returns the
     /// number of distance evaluations.
     pub fn symmetric_after<F>(&self, rank: usize, f: F) -> Result<usize, GridError>
     where
@@ -1597,7 +1597,7 @@ impl<const D: usize> Pruned<'_, D> {
     }
 
     /// Runs `body(cell, rank, i)` for the particle i at every cell-order
-    /// rank, on the grid's [`NeighbourGrid::pair_sweep`] schedule: phase
+    /// rank, on the grid's [`Pruned::pair_sweep`] schedule: phase
     /// after phase, the blocks of a phase in parallel, the particles of a
     /// block one after another in cell order. `cell.after(rank, f)` calls
     /// `f(j, r_i − r_j, |r_ij|)` for i's pairs with the particles after it
