@@ -91,6 +91,34 @@ struct Solved {
     neighbours: usize,
 }
 
+impl Solved {
+    /// The result at an accepted h from its sums: Ω = 1 + h/(dρ) ∂ρ/∂h,
+    /// f = 1/Ω, ∇·v = `div`/(Ωρ) and |∇×v| = √`curl2`/(Ωρ), with `div` and
+    /// `curl2` the un-normalised sum and squared curl sum of [`compute_density`].
+    #[allow(clippy::too_many_arguments)]
+    fn at<const D: usize>(
+        h: f64,
+        rho: f64,
+        drho_dh: f64,
+        div: f64,
+        curl2: f64,
+        iterations: usize,
+        neighbours: usize,
+    ) -> Self {
+        let omega = 1.0 + h / (D as f64 * rho) * drho_dh;
+        let norm = 1.0 / (omega * rho);
+        Self {
+            h,
+            rho,
+            f: 1.0 / omega,
+            div_v: div * norm,
+            curl_v: f64::sqrt(curl2) * norm,
+            iterations,
+            neighbours,
+        }
+    }
+}
+
 /// Density and smoothing length for every particle by Newton–Raphson on
 /// F(h) = ρ(h) − m (η/h)^d with a bisection fallback inside a bracket
 /// (Price 2012; as in Phantom's `dens`), then
@@ -213,7 +241,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
         .collect();
     let grid = cache.get_wrapping(simbox, &mut particles.x, &search)?;
     let p = &*particles;
-    let every = active.is_none_or(|a| a.len() == n && a.iter().enumerate().all(|(k, &i)| k == i));
+    let every = crate::error::every_particle(active, n);
     // Every particle: one pair-once pass at the current h, and the
     // particles it leaves unconverged iterate on their own below; a subset
     // iterates on its own from the start.
@@ -450,22 +478,18 @@ fn confirmed<const D: usize>(
 
 /// Particle i's result from the first pass at its h ([`finish`]'s sums).
 fn from_first<const D: usize>(h: f64, sums: &Sums, i: usize) -> Solved {
-    let rho = sums.get(i, RHO);
-    let omega = 1.0 + h / (D as f64 * rho) * sums.get(i, DRHO_DH);
-    let norm = 1.0 / (omega * rho);
-    let mut curl2 = 0.0;
-    for c in 0..curl_components(D) {
-        curl2 += sums.get(i, CURL + c).powi(2);
-    }
-    Solved {
+    let curl2 = (0..curl_components(D))
+        .map(|c| sums.get(i, CURL + c).powi(2))
+        .sum();
+    Solved::at::<D>(
         h,
-        rho,
-        f: 1.0 / omega,
-        div_v: sums.get(i, DIV) * norm,
-        curl_v: curl2.sqrt() * norm,
-        iterations: 1,
-        neighbours: sums.get(i, COUNT) as usize,
-    }
+        sums.get(i, RHO),
+        sums.get(i, DRHO_DH),
+        sums.get(i, DIV),
+        curl2,
+        1,
+        sums.get(i, COUNT) as usize,
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -569,7 +593,6 @@ fn finish<K: Kernel<D>, const D: usize>(
     iterations: usize,
     buf: &[Candidate<D>],
 ) -> Solved {
-    let omega = 1.0 + h / (D as f64 * rho) * drho_dh;
     let mut div = 0.0;
     let mut curl = [0.0; 3];
     let mut neighbours = 0;
@@ -582,25 +605,10 @@ fn finish<K: Kernel<D>, const D: usize>(
         let v_ij = p.v[i] - p.v[c.j];
         let m_j = p.m[c.j];
         div -= m_j * v_ij.dot(&grad);
-        match D {
-            2 => curl[2] += m_j * (v_ij[0] * grad[1] - v_ij[1] * grad[0]),
-            3 => {
-                curl[0] += m_j * (v_ij[1] * grad[2] - v_ij[2] * grad[1]);
-                curl[1] += m_j * (v_ij[2] * grad[0] - v_ij[0] * grad[2]);
-                curl[2] += m_j * (v_ij[0] * grad[1] - v_ij[1] * grad[0]);
-            }
-            _ => {}
+        for (c, v) in curl.iter_mut().zip(curl_terms(m_j, &v_ij, &grad)) {
+            *c += v;
         }
     }
-    let norm = 1.0 / (omega * rho);
-    let curl_mag = (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt();
-    Solved {
-        h,
-        rho,
-        f: 1.0 / omega,
-        div_v: div * norm,
-        curl_v: curl_mag * norm,
-        iterations,
-        neighbours,
-    }
+    let curl2 = curl.iter().map(|c| c * c).sum();
+    Solved::at::<D>(h, rho, drho_dh, div, curl2, iterations, neighbours)
 }

@@ -109,6 +109,12 @@ impl SphError {
 }
 
 /// Checks that every entry of `active` is below `n`.
+/// Whether an active set is every particle in order (`None` is too): the
+/// passes then run their full form, bit for bit.
+pub(crate) fn every_particle(active: Option<&[usize]>, n: usize) -> bool {
+    active.is_none_or(|a| a.len() == n && a.iter().enumerate().all(|(k, &i)| k == i))
+}
+
 pub(crate) fn check_active(active: &[usize], n: usize) -> Result<(), SphError> {
     match active.iter().position(|&i| i >= n) {
         Some(position) => Err(SphError::ActiveIndex {

@@ -271,7 +271,7 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     let grid = cache.get_wrapping(simbox, &mut particles.x, &radii)?;
     let grid = grid.pruned(&particles.x, &radii)?;
     let n = particles.len();
-    let every = active.is_none_or(|a| a.len() == n && a.iter().enumerate().all(|(k, &i)| k == i));
+    let every = crate::error::every_particle(active, n);
     if every {
         let (sums, interactions) = if energy {
             pairs_once::<K, T, D, true>(kernel, &grid, particles, extra)

@@ -300,14 +300,19 @@ fn optimised_loops_match_brute_force() {
     );
 }
 
+/// `f` run on a rayon pool of `threads` threads.
+fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(f)
+}
+
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut p = random_state::<3>(500, 99);
             let b = SimBox::<3>::periodic([-0.5; 3], [0.5; 3]).unwrap();
             compute_density(
@@ -325,11 +330,7 @@ fn results_do_not_depend_on_the_thread_count() {
     // A 2-D lattice, jittered, with a pair term: many blocks in every
     // phase of the pair-once sweep, so threads really share the phases.
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let side = 64;
             let d = 1.0 / side as f64;
             let mut u = lcg(7);
