@@ -258,6 +258,8 @@ pub struct SphPipeline<K: Kernel<D>, const D: usize> {
     v_half: Vec<SVector<f64, D>>,
     thermal_half: Vec<f64>,
     block: Option<Block<D>>,
+    /// The copy of the particles that keeps a step's starting state.
+    saved: Option<Particles<D>>,
 }
 
 fn physics_error(step: u64, time: f64, e: impl std::fmt::Display) -> SimError {
@@ -328,6 +330,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             v_half: Vec::new(),
             thermal_half: Vec::new(),
             block: scene.numerics.block_timesteps.then(Block::default),
+            saved: None,
         };
         pipeline.evaluate()?;
         pipeline.adopt_cell_order();
@@ -408,7 +411,13 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             None => compute_density_cached(k, b, p, d, c),
             Some((_, refresh)) => compute_density_active(k, b, p, d, c, refresh),
         };
-        density.map_err(|e| physics_error(step, time, self.user_error(e)))?;
+        let report = density.map_err(|e| physics_error(step, time, self.user_error(e)))?;
+        if set.is_none() {
+            // The next full pass sweeps pairs first only if at least half
+            // the particles met the tolerance at their starting h in this
+            // one (the sweep finishes those and is wasted on the rest).
+            self.density.first_pass = 2 * report.converged_at_start >= self.particles.len();
+        }
         self.counts.density += 1;
         if let Some(v) = &mut self.viscosity {
             if let AnySwitch::Balsara(_) = v.viscosity.switch {
@@ -752,6 +761,44 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         }
     }
 
+    /// [`Simulation::step`] on a thread of the pool.
+    fn step_on_pool(&mut self, dt: f64) -> Result<(), SimError> {
+        // The last good state, kept in a copy whose arrays are reused.
+        let mut saved = self.saved.take().unwrap_or_else(|| self.particles.clone());
+        saved.clone_from(&self.particles);
+        let first_pass = self.density.first_pass;
+        let stepped = if self.block.is_some() {
+            self.block_step(dt)
+        } else {
+            self.kdk(dt)
+        };
+        let result = stepped.and_then(|()| {
+            self.check()
+                .map_err(|(index, quantity, value)| SimError::Unstable {
+                    step: self.steps,
+                    time: self.t,
+                    element: "particle",
+                    index: self.id(index),
+                    quantity,
+                    value,
+                })
+        });
+        match result {
+            Ok(()) => {
+                self.saved = Some(saved);
+                self.t += dt;
+                self.steps += 1;
+                self.adopt_cell_order();
+                Ok(())
+            }
+            Err(e) => {
+                self.particles = saved;
+                self.density.first_pass = first_pass;
+                Err(e)
+            }
+        }
+    }
+
     fn kdk(&mut self, dt: f64) -> Result<(), SimError> {
         let p = &mut self.particles;
         let n = p.x.len();
@@ -922,6 +969,8 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
         for (name, value) in self.counts.clone().fields() {
             s.put_counter(&format!("count.{name}"), *value);
         }
+        // Which way the next full density pass starts (it decides bits).
+        s.put_counter("density.first-pass", self.density.first_pass as u64);
         for (name, v) in [("x", &p.x), ("v", &p.v), ("dvdt", &p.dvdt)] {
             s.put_array(name, flatten(v));
         }
@@ -1051,41 +1100,19 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
         for (name, value) in self.counts.fields() {
             *value = s.counter(&format!("count.{name}"))?;
         }
+        // Saved since the key was added to format 2; earlier files start
+        // with the sweep on, as a new run does.
+        self.density.first_pass = s.counters.get("density.first-pass").is_none_or(|&c| c != 0);
         self.t = t;
         self.steps = s.counter("steps")?;
         Ok(())
     }
 
+    /// The step runs on a thread of rayon's pool: its many short parallel
+    /// loops then start from a worker instead of each being injected into
+    /// the pool and waited for (on small sets that cost more than the loops).
     fn step(&mut self, dt: f64) -> Result<(), SimError> {
-        let saved = self.particles.clone();
-        let stepped = if self.block.is_some() {
-            self.block_step(dt)
-        } else {
-            self.kdk(dt)
-        };
-        let result = stepped.and_then(|()| {
-            self.check()
-                .map_err(|(index, quantity, value)| SimError::Unstable {
-                    step: self.steps,
-                    time: self.t,
-                    element: "particle",
-                    index: self.id(index),
-                    quantity,
-                    value,
-                })
-        });
-        match result {
-            Ok(()) => {
-                self.t += dt;
-                self.steps += 1;
-                self.adopt_cell_order();
-                Ok(())
-            }
-            Err(e) => {
-                self.particles = saved;
-                Err(e)
-            }
-        }
+        rayon::scope(|_| self.step_on_pool(dt))
     }
 
     fn columns(&self) -> Vec<(String, Vec<f64>)> {

@@ -17,6 +17,16 @@ pub struct DensityConfig {
     pub tolerance: f64,
     /// Iterations allowed per particle before it is reported.
     pub max_iterations: usize,
+    /// Whether a pass over every particle starts with one pair-once sweep
+    /// at the current h (each pair evaluated once for both particles), so
+    /// that only the particles it leaves unconverged iterate on their own.
+    /// It pays where most h are already converged (a box at rest, the
+    /// uniform states of a shock tube); where most are not, the sweep is
+    /// wasted (the 2-D Gresho vortex at 48^2 leaves 75% of its particles
+    /// unconverged, and its step then ran 1.25x slower with the sweep).
+    /// [`DensityReport::converged_at_start`] tells a caller which case it
+    /// is in. Either way the results agree to round-off.
+    pub first_pass: bool,
 }
 
 impl DensityConfig {
@@ -26,6 +36,7 @@ impl DensityConfig {
             eta: K::DEFAULT_ETA,
             tolerance: 1e-4,
             max_iterations: 50,
+            first_pass: true,
         }
     }
 
@@ -59,6 +70,10 @@ pub struct DensityReport {
     pub total_iterations: usize,
     /// Mean number of neighbours inside the support (self included).
     pub mean_neighbours: f64,
+    /// Particles whose starting h met the tolerance at the first
+    /// iteration: those a [`DensityConfig::first_pass`] sweep would
+    /// finish on its own.
+    pub converged_at_start: usize,
 }
 
 /// Search radius of the first neighbour gather, in units of the support
@@ -129,10 +144,12 @@ impl Solved {
 ///
 /// The current `h` is the starting guess. A particle that does not meet the
 /// tolerance within `max_iterations` is an error naming it, its h and ρ;
-/// the particles are then left unchanged. The first iteration is one pass
-/// over every pair, evaluated once for both particles on the grid's colour
-/// schedule ([`hydrokit_grid::Pruned::par_pairs_once`]); a particle whose
-/// h it does not confirm iterates over its own cached neighbours. Every
+/// the particles are then left unchanged. With [`DensityConfig::first_pass`]
+/// the first iteration is one pass over every pair, evaluated once for both
+/// particles on the grid's colour schedule
+/// ([`hydrokit_grid::Pruned::par_pairs_once`]), and a particle whose h it
+/// does not confirm iterates over its own cached neighbours; without it,
+/// every particle iterates over its own neighbours from the start. Every
 /// sum is added in a fixed order, so results do not depend on the thread
 /// count.
 ///
@@ -219,6 +236,18 @@ fn density_core<K: Kernel<D>, const D: usize>(
     cache: &mut GridCache<D>,
     active: Option<&[usize]>,
 ) -> Result<DensityReport, SphError> {
+    crate::error::on_pool(|| density_in_pool(kernel, simbox, particles, config, cache, active))
+}
+
+/// [`density_core`] on a thread of the pool.
+fn density_in_pool<K: Kernel<D>, const D: usize>(
+    kernel: &K,
+    simbox: &SimBox<D>,
+    particles: &mut Particles<D>,
+    config: &DensityConfig,
+    cache: &mut GridCache<D>,
+    active: Option<&[usize]>,
+) -> Result<DensityReport, SphError> {
     config.validate()?;
     particles.validate()?;
     let n = particles.len();
@@ -244,9 +273,11 @@ fn density_core<K: Kernel<D>, const D: usize>(
     let every = crate::error::every_particle(active, n);
     // Every particle: one pair-once pass at the current h, and the
     // particles it leaves unconverged iterate on their own below; a subset
-    // iterates on its own from the start.
+    // iterates on its own from the start (and so does every particle when
+    // the last pass showed the sweep to be wasted).
     let (first, own): (Option<Sums>, Vec<usize>) = match active {
         Some(active) if !every => (None, active.to_vec()),
+        _ if !config.first_pass => (None, (0..n).collect()),
         _ => {
             let support: Vec<f64> =
                 p.h.par_iter()
@@ -289,12 +320,13 @@ fn density_core<K: Kernel<D>, const D: usize>(
     }
     let solved: Vec<Solved> = solved.into_iter().flatten().collect();
     // Integer sums and maxima: the same in any order.
-    let (mut max_iterations, mut total_iterations, mut neighbours) =
-        solved.iter().fold((0, 0, 0), |a, s| {
+    let (mut max_iterations, mut total_iterations, mut neighbours, mut at_start) =
+        solved.iter().fold((0, 0, 0, 0), |a, s| {
             (
                 a.0.max(s.iterations),
                 a.1 + s.iterations,
                 a.2 + s.neighbours,
+                a.3 + (s.iterations == 1) as usize,
             )
         });
     let mut count = solved.len();
@@ -304,6 +336,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
             max_iterations = max_iterations.max(1);
         }
         total_iterations += done;
+        at_start += done;
         count += done;
         neighbours += (0..n)
             .into_par_iter()
@@ -320,6 +353,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
         } else {
             neighbours as f64 / count as f64
         },
+        converged_at_start: at_start,
     };
     drop(view);
     let set =
@@ -327,6 +361,17 @@ fn density_core<K: Kernel<D>, const D: usize>(
             (*h, *rho, *f, *div, *curl) = (s.h, s.rho, s.f, s.div_v, s.curl_v);
         };
     match &first {
+        None if own.len() == n && every => {
+            // Every particle, in order: written back in parallel.
+            let p = particles;
+            p.h.par_iter_mut()
+                .zip(p.rho.par_iter_mut())
+                .zip(p.f.par_iter_mut())
+                .zip(p.div_v.par_iter_mut().zip(p.curl_v.par_iter_mut()))
+                .zip(solved.par_iter())
+                .with_min_len(4096)
+                .for_each(|((((h, rho), f), (div, curl)), s)| set(s, h, rho, f, div, curl));
+        }
         None => {
             let p = particles;
             for (&i, s) in own.iter().zip(&solved) {

@@ -125,3 +125,12 @@ pub(crate) fn check_active(active: &[usize], n: usize) -> Result<(), SphError> {
         None => Ok(()),
     }
 }
+
+/// Runs `f` on a thread of rayon's pool. A pass is a dozen short parallel
+/// loops; started from outside the pool, each is injected into it and
+/// waited for, which on small sets (the 1-D Sod, 900 particles) cost more
+/// than the loops. From a worker, a loop too short to split runs inline.
+/// Inside the pool already, `f` simply runs.
+pub(crate) fn on_pool<R: Send>(f: impl FnOnce() -> R + Send) -> R {
+    rayon::scope(|_| f())
+}

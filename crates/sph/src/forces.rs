@@ -232,6 +232,19 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     cache: &mut GridCache<D>,
     active: Option<&[usize]>,
 ) -> Result<ForceReport, SphError> {
+    crate::error::on_pool(|| forces_in_pool(kernel, simbox, eos, particles, extra, cache, active))
+}
+
+/// [`forces_core`] on a thread of the pool.
+fn forces_in_pool<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
+    kernel: &K,
+    simbox: &SimBox<D>,
+    eos: &Eos,
+    particles: &mut Particles<D>,
+    extra: &T,
+    cache: &mut GridCache<D>,
+    active: Option<&[usize]>,
+) -> Result<ForceReport, SphError> {
     eos.validate()?;
     particles.validate()?;
     // Checked in order first, so the error names the first bad particle.

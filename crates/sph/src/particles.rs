@@ -12,7 +12,7 @@ use rayon::prelude::*;
 /// filled by [`crate::compute_density`] and [`crate::compute_forces`].
 /// Fields are public for solvers that own the time loop; [`Particles::new`]
 /// and [`Particles::validate`] check them.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub struct Particles<const D: usize> {
     /// Positions.
     pub x: Vec<SVector<f64, D>>,
@@ -45,6 +45,48 @@ pub struct Particles<const D: usize> {
     /// Signal speed: the largest of c_i and the extra pair term's pair
     /// signal speeds (e.g. c_i + c_j − β w_ij), for the timestep criterion.
     pub v_sig: Vec<f64>,
+}
+
+/// `clone_from` reuses the arrays' allocations: the pipeline keeps the last
+/// good state of every step in one such copy.
+impl<const D: usize> Clone for Particles<D> {
+    fn clone(&self) -> Self {
+        Self {
+            x: self.x.clone(),
+            v: self.v.clone(),
+            m: self.m.clone(),
+            h: self.h.clone(),
+            rho: self.rho.clone(),
+            thermal: self.thermal.clone(),
+            p: self.p.clone(),
+            c: self.c.clone(),
+            f: self.f.clone(),
+            dvdt: self.dvdt.clone(),
+            dthermal_dt: self.dthermal_dt.clone(),
+            div_v: self.div_v.clone(),
+            curl_v: self.curl_v.clone(),
+            v_sig: self.v_sig.clone(),
+            formulation: self.formulation,
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.x.clone_from(&source.x);
+        self.v.clone_from(&source.v);
+        self.m.clone_from(&source.m);
+        self.h.clone_from(&source.h);
+        self.rho.clone_from(&source.rho);
+        self.thermal.clone_from(&source.thermal);
+        self.p.clone_from(&source.p);
+        self.c.clone_from(&source.c);
+        self.f.clone_from(&source.f);
+        self.dvdt.clone_from(&source.dvdt);
+        self.dthermal_dt.clone_from(&source.dthermal_dt);
+        self.div_v.clone_from(&source.div_v);
+        self.curl_v.clone_from(&source.curl_v);
+        self.v_sig.clone_from(&source.v_sig);
+        self.formulation = source.formulation;
+    }
 }
 
 impl<const D: usize> Particles<D> {
@@ -201,12 +243,34 @@ impl<const D: usize> Particles<D> {
             }
             None
         };
-        if let Some(i) = (0..n)
+        // Chunks are tested without branches (the test vectorises), in
+        // parallel; only a failing chunk is searched for its first bad
+        // particle. Each pass validates, so this is on every step's path.
+        const CHUNK: usize = 1024;
+        let chunk_ok = |c: usize| -> bool {
+            let r = c * CHUNK..n.min((c + 1) * CHUNK);
+            let finite = |a: &[SVector<f64, D>]| {
+                a.iter()
+                    .flat_map(|x| x.iter())
+                    .fold(true, |ok, c| ok & c.is_finite())
+            };
+            let positive = |a: &[f64]| a.iter().fold(true, |ok, &m| ok & m.is_finite() & (m > 0.0));
+            let thermal = self.thermal[r.clone()]
+                .iter()
+                .fold(true, |ok, &t| ok & t.is_finite() & (t >= 0.0));
+            finite(&self.x[r.clone()])
+                & finite(&self.v[r.clone()])
+                & positive(&self.m[r.clone()])
+                & positive(&self.h[r])
+                & thermal
+        };
+        if let Some(c) = (0..n.div_ceil(CHUNK))
             .into_par_iter()
-            .with_min_len(4096)
-            .position_first(|i| check(i).is_some())
+            .position_first(|c| !chunk_ok(c))
         {
-            let (field, value, reason) = check(i).expect("found bad");
+            let (i, (field, value, reason)) = (c * CHUNK..n)
+                .find_map(|i| check(i).map(|bad| (i, bad)))
+                .expect("a failing chunk holds a bad particle");
             return Err(SphError::InvalidField {
                 particle: i,
                 field,

@@ -243,8 +243,32 @@ fn check_brute<K: Kernel<D> + Copy, const D: usize>(k: K, simbox: SimBox<D>) {
     compute_density(&k, &simbox, &mut p, &cfg).unwrap();
     // Again from the converged h: the pair-once first pass now confirms
     // every h, and its sums are what is checked below.
+    let mut own = p.clone();
     let again = compute_density(&k, &simbox, &mut p, &cfg).unwrap();
     assert_eq!(again.max_iterations, 1);
+    assert_eq!(again.converged_at_start, n);
+    // Without the sweep every particle iterates on its own: the same
+    // particles converge at once, and the fields agree to round-off.
+    let alone = DensityConfig {
+        first_pass: false,
+        ..cfg
+    };
+    let report = compute_density(&k, &simbox, &mut own, &alone).unwrap();
+    assert_eq!(report.converged_at_start, n);
+    assert_eq!(report.max_iterations, 1);
+    for i in 0..n {
+        for (name, a, b) in [
+            ("rho", own.rho[i], p.rho[i]),
+            ("f", own.f[i], p.f[i]),
+            ("div_v", own.div_v[i], p.div_v[i]),
+            ("curl_v", own.curl_v[i], p.curl_v[i]),
+        ] {
+            assert!(
+                close(a, b, 1e-6),
+                "{D}-D {name}[{i}] alone {a} vs swept {b}"
+            );
+        }
+    }
     let drag = Drag { kernel: k };
     compute_forces(&k, &simbox, &Eos::adiabatic(1.4).unwrap(), &mut p, &drag).unwrap();
     let (rho, f, div, curl, acc, du, v_sig) = brute(&k, &simbox, &p, &drag);
