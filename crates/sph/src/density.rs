@@ -203,7 +203,7 @@ pub fn compute_density_cached<K: Kernel<D>, const D: usize>(
     config: &DensityConfig,
     cache: &mut GridCache<D>,
 ) -> Result<DensityReport, SphError> {
-    density_core(kernel, simbox, particles, config, cache, None)
+    crate::error::on_pool(|| density_core(kernel, simbox, particles, config, cache, None))
 }
 
 /// [`compute_density_cached`] for the `active` particles only (block
@@ -224,23 +224,12 @@ pub fn compute_density_active<K: Kernel<D>, const D: usize>(
     active: &[usize],
 ) -> Result<DensityReport, SphError> {
     crate::error::check_active(active, particles.len())?;
-    density_core(kernel, simbox, particles, config, cache, Some(active))
+    crate::error::on_pool(|| density_core(kernel, simbox, particles, config, cache, Some(active)))
 }
 
-/// The shared pass: every particle when `active` is `None`.
+/// The shared pass: every particle when `active` is `None`; callers run it
+/// on a thread of the pool ([`crate::error::on_pool`]).
 fn density_core<K: Kernel<D>, const D: usize>(
-    kernel: &K,
-    simbox: &SimBox<D>,
-    particles: &mut Particles<D>,
-    config: &DensityConfig,
-    cache: &mut GridCache<D>,
-    active: Option<&[usize]>,
-) -> Result<DensityReport, SphError> {
-    crate::error::on_pool(|| density_in_pool(kernel, simbox, particles, config, cache, active))
-}
-
-/// [`density_core`] on a thread of the pool.
-fn density_in_pool<K: Kernel<D>, const D: usize>(
     kernel: &K,
     simbox: &SimBox<D>,
     particles: &mut Particles<D>,
@@ -361,7 +350,7 @@ fn density_in_pool<K: Kernel<D>, const D: usize>(
             (*h, *rho, *f, *div, *curl) = (s.h, s.rho, s.f, s.div_v, s.curl_v);
         };
     match &first {
-        None if own.len() == n && every => {
+        None if every => {
             // Every particle, in order: written back in parallel.
             let p = particles;
             p.h.par_iter_mut()

@@ -195,7 +195,7 @@ pub fn compute_forces_cached<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     extra: &T,
     cache: &mut GridCache<D>,
 ) -> Result<ForceReport, SphError> {
-    forces_core(kernel, simbox, eos, particles, extra, cache, None)
+    crate::error::on_pool(|| forces_core(kernel, simbox, eos, particles, extra, cache, None))
 }
 
 /// [`compute_forces_cached`] for the `active` particles only (block
@@ -219,24 +219,14 @@ pub fn compute_forces_active<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     active: &[usize],
 ) -> Result<ForceReport, SphError> {
     crate::error::check_active(active, particles.len())?;
-    forces_core(kernel, simbox, eos, particles, extra, cache, Some(active))
+    crate::error::on_pool(|| {
+        forces_core(kernel, simbox, eos, particles, extra, cache, Some(active))
+    })
 }
 
-/// The shared pass: every particle when `active` is `None`.
+/// The shared pass: every particle when `active` is `None`; callers run it
+/// on a thread of the pool ([`crate::error::on_pool`]).
 fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
-    kernel: &K,
-    simbox: &SimBox<D>,
-    eos: &Eos,
-    particles: &mut Particles<D>,
-    extra: &T,
-    cache: &mut GridCache<D>,
-    active: Option<&[usize]>,
-) -> Result<ForceReport, SphError> {
-    crate::error::on_pool(|| forces_in_pool(kernel, simbox, eos, particles, extra, cache, active))
-}
-
-/// [`forces_core`] on a thread of the pool.
-fn forces_in_pool<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     kernel: &K,
     simbox: &SimBox<D>,
     eos: &Eos,
