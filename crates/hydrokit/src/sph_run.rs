@@ -39,7 +39,7 @@
 //! 2. per sub-step: drift every position by the sub-step with its
 //!    half-kicked velocity; predict every velocity and thermal variable
 //!    from its last kick, v_i(t) = v_i(t_i) + (t − t_i) a_i (for the
-//!    active ones that is the global step's v_half + Δt/2 a); density for
+//!    active ones that is the global step's v^(n+½) + Δt/2 a); density for
 //!    the active particles and their inactive neighbours (the limiter's
 //!    lists), forces for the active particles only
 //!    ([`hydrokit_sph::compute_density_active`],
@@ -76,7 +76,7 @@ use hydrokit_sph::{
     compute_density_active, compute_density_cached, compute_forces_active, compute_forces_cached,
     DensityConfig, Eos, ForceReport, Formulation, PairTerm, Particles, SphError,
 };
-use hydrokit_time::BlockSteps;
+use hydrokit_time::{BlockKick, BlockSteps, Kick, TimeError};
 use hydrokit_viscosity::{AnySwitch, ConfiguredViscosity};
 use nalgebra::SVector;
 use rayon::prelude::*;
@@ -211,10 +211,11 @@ const LIST_MARGIN: f64 = 1.3;
 /// The per-particle state of block timesteps.
 #[derive(Debug, Clone, Default)]
 struct Block<const D: usize> {
-    /// Velocity at each particle's last kick time.
-    v_kick: Vec<SVector<f64, D>>,
-    /// Thermal variable at that time.
-    thermal_kick: Vec<f64>,
+    /// Half-kicked velocities and the velocities of each particle's last
+    /// kick.
+    vel: BlockKick<SVector<f64, D>>,
+    /// The same for the thermal variable.
+    thermal: BlockKick<f64>,
     /// The last kick time, from the start of the big step.
     t_kick: Vec<f64>,
     /// Each particle's criterion.
@@ -255,8 +256,10 @@ pub struct SphPipeline<K: Kernel<D>, const D: usize> {
     t: f64,
     steps: u64,
     counts: Counts,
-    v_half: Vec<SVector<f64, D>>,
-    thermal_half: Vec<f64>,
+    /// The global step's half-kicked velocities ([`hydrokit_time::Kick`]).
+    kick_v: Kick<SVector<f64, D>>,
+    /// The global step's half-kicked thermal variable.
+    kick_thermal: Kick<f64>,
     block: Option<Block<D>>,
     /// The copy of the particles that keeps a step's starting state.
     saved: Option<Particles<D>>,
@@ -327,8 +330,8 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             t: 0.0,
             steps: 0,
             counts: Counts::default(),
-            v_half: Vec::new(),
-            thermal_half: Vec::new(),
+            kick_v: Kick::default(),
+            kick_thermal: Kick::default(),
             block: scene.numerics.block_timesteps.then(Block::default),
             saved: None,
         };
@@ -570,18 +573,17 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         limit(sched, b);
         // Opening half-kicks of everyone.
         let p = &mut self.particles;
-        b.v_kick.clone_from(&p.v);
-        b.thermal_kick.clone_from(&p.thermal);
+        let t0 = self.t;
+        let kick_error = |e: TimeError<std::convert::Infallible>| physics_error(step, t0, e);
+        let step_dt = |i| sched.step_dt(i);
+        b.vel.open_all(step_dt, &p.v, &p.dvdt).map_err(kick_error)?;
+        if thermal {
+            b.thermal
+                .open_all(step_dt, &p.thermal, &p.dthermal_dt)
+                .map_err(kick_error)?;
+        }
         b.t_kick.clear();
         b.t_kick.resize(n, 0.0);
-        self.v_half.clear();
-        self.v_half
-            .extend((0..n).map(|i| p.v[i] + 0.5 * sched.step_dt(i) * p.dvdt[i]));
-        if thermal {
-            self.thermal_half.clear();
-            self.thermal_half
-                .extend((0..n).map(|i| p.thermal[i] + 0.5 * sched.step_dt(i) * p.dthermal_dt[i]));
-        }
         self.counts.kicks += 1;
         let mut tau = 0.0;
         while let Some(dt_sub) = sched.advance() {
@@ -593,25 +595,21 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             // Drift everyone; predict velocities and thermal variables
             // from each particle's last kick.
             let p = &mut self.particles;
-            p.x.par_iter_mut()
-                .zip(b.moved.par_iter_mut())
-                .zip(p.v.par_iter_mut())
-                .zip(self.v_half.par_iter())
-                .zip(b.v_kick.par_iter().zip(b.t_kick.par_iter()))
-                .zip(p.dvdt.par_iter())
-                .with_min_len(4096)
-                .for_each(|(((((x, moved), v), vh), (vk, &tk)), a)| {
-                    *x += dt_sub * vh;
-                    *moved += dt_sub * vh.norm();
-                    *v = vk + (tau - tk) * a;
-                });
+            b.vel
+                .drift_predict(
+                    dt_sub,
+                    tau,
+                    &b.t_kick,
+                    &mut p.x,
+                    &mut p.v,
+                    &p.dvdt,
+                    &mut b.moved,
+                )
+                .map_err(kick_error)?;
             if thermal {
-                p.thermal
-                    .par_iter_mut()
-                    .zip(b.thermal_kick.par_iter())
-                    .zip(b.t_kick.par_iter().zip(p.dthermal_dt.par_iter()))
-                    .with_min_len(4096)
-                    .for_each(|((t, tk0), (&tk, d))| *t = tk0 + (tau - tk) * d);
+                b.thermal
+                    .predict(tau, &b.t_kick, &mut p.thermal, &p.dthermal_dt)
+                    .map_err(kick_error)?;
             }
             self.counts.drifts += 1;
             sched.active_into(&mut b.active);
@@ -651,11 +649,9 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             for &i in &active {
                 let p = &mut self.particles;
                 let half = 0.5 * sched.step_dt(i);
-                p.v[i] = self.v_half[i] + half * p.dvdt[i];
-                b.v_kick[i] = p.v[i];
+                b.vel.close(i, half, &mut p.v, &p.dvdt);
                 if thermal {
-                    p.thermal[i] = self.thermal_half[i] + half * p.dthermal_dt[i];
-                    b.thermal_kick[i] = p.thermal[i];
+                    b.thermal.close(i, half, &mut p.thermal, &p.dthermal_dt);
                 }
                 b.t_kick[i] = tau;
                 let crit = self.criterion(i)?;
@@ -680,20 +676,20 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             let p = &self.particles;
             for &i in &active {
                 let half = 0.5 * sched.step_dt(i);
-                self.v_half[i] = p.v[i] + half * p.dvdt[i];
+                b.vel.open(i, half, &p.v, &p.dvdt);
                 if thermal {
-                    self.thermal_half[i] = p.thermal[i] + half * p.dthermal_dt[i];
+                    b.thermal.open(i, half, &p.thermal, &p.dthermal_dt);
                 }
             }
             let p = &mut self.particles;
             for w in woken {
                 let i = w.element;
                 let cut = 0.5 * (w.old_dt - w.new_dt);
-                self.v_half[i] -= cut * p.dvdt[i];
                 // The drift since its kick used the longer half-kick too.
-                p.x[i] -= (tau - b.t_kick[i]) * cut * p.dvdt[i];
+                b.vel
+                    .wake_drifted(i, cut, tau - b.t_kick[i], &mut p.x, &p.dvdt);
                 if thermal {
-                    self.thermal_half[i] -= cut * p.dthermal_dt[i];
+                    b.thermal.wake(i, cut, &p.dthermal_dt);
                 }
             }
             b.active = active;
@@ -799,38 +795,24 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         }
     }
 
+    /// One global kick-drift-kick step with the leapfrog of
+    /// `hydrokit-time` ([`Kick`]): the opening half-kick, the drift and
+    /// the velocity (and thermal variable) predicted at the step's end for
+    /// the forces, then the closing half-kick with the new rates.
     fn kdk(&mut self, dt: f64) -> Result<(), SimError> {
+        let (step, t) = (self.steps, self.t);
+        let kick_error = |e: TimeError<std::convert::Infallible>| physics_error(step, t, e);
         let p = &mut self.particles;
-        let n = p.x.len();
-        let half = 0.5 * dt;
-        // Kick, drift and the predicted velocity of the step's end (for
-        // the forces) in one parallel pass; each element is its own.
-        self.v_half.resize(n, SVector::zeros());
-        self.v_half
-            .par_iter_mut()
-            .zip(p.x.par_iter_mut())
-            .zip(p.v.par_iter_mut())
-            .zip(p.dvdt.par_iter())
-            .with_min_len(4096)
-            .for_each(|(((vh, x), v), a)| {
-                *vh = *v + half * a;
-                *x += dt * *vh;
-                *v = *vh + half * a;
-            });
+        self.kick_v
+            .open_drift(dt, &mut p.x, &mut p.v, &p.dvdt)
+            .map_err(kick_error)?;
         self.counts.kicks += 1;
         self.counts.drifts += 1;
         self.counts.sub_steps += 1;
         if self.thermal_changes {
-            self.thermal_half.resize(n, 0.0);
-            self.thermal_half
-                .par_iter_mut()
-                .zip(p.thermal.par_iter_mut())
-                .zip(p.dthermal_dt.par_iter())
-                .with_min_len(4096)
-                .for_each(|((th, t), d)| {
-                    *th = *t + half * d;
-                    *t = *th + half * d;
-                });
+            self.kick_thermal
+                .open(dt, &mut p.thermal, &p.dthermal_dt)
+                .map_err(kick_error)?;
             self.counts.thermal += 1;
         }
         self.evaluate()?;
@@ -844,19 +826,14 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             }
         }
         let p = &mut self.particles;
-        p.v.par_iter_mut()
-            .zip(self.v_half.par_iter())
-            .zip(p.dvdt.par_iter())
-            .with_min_len(4096)
-            .for_each(|((v, vh), a)| *v = vh + half * a);
+        self.kick_v
+            .close(dt, &mut p.v, &p.dvdt)
+            .map_err(kick_error)?;
         self.counts.kicks += 1;
         if self.thermal_changes {
-            p.thermal
-                .par_iter_mut()
-                .zip(self.thermal_half.par_iter())
-                .zip(p.dthermal_dt.par_iter())
-                .with_min_len(4096)
-                .for_each(|((t, th), d)| *t = th + half * d);
+            self.kick_thermal
+                .close(dt, &mut p.thermal, &p.dthermal_dt)
+                .map_err(kick_error)?;
             self.counts.thermal += 1;
         }
         Ok(())

@@ -296,12 +296,19 @@ pub trait ActiveSeparable {
     fn neighbours(&self, _i: usize, _f: &mut dyn FnMut(usize)) {}
 }
 
-/// Kick-drift-kick leapfrog on block timesteps: every sub-step drifts all
-/// elements, but forces, kicks and new bins are computed only for the
+/// Kick-drift-kick leapfrog on block timesteps, with the operations of
+/// [`crate::BlockKick`] (the ones the facade's SPH pipeline uses): every
+/// sub-step drifts all elements with their half-kicked velocities and
+/// predicts every velocity from its last kick, v_i(τ) = v_i(t_i) +
+/// (τ − t_i) a_i, so the active elements' accelerations see the others at
+/// the current time; forces, kicks and new bins are computed only for the
 /// active ones. After the new bins the neighbour limiter runs, and a woken
-/// element's opening kick is corrected to its shortened step
-/// (v −= a (Δt_old − Δt_new)/2). Returns the number of element force
-/// evaluations.
+/// element's opening kick and its drift since are corrected to its
+/// shortened step (v −= a (Δt_old − Δt_new)/2, q −= (τ − t_i) a
+/// (Δt_old − Δt_new)/2), so each step is exactly a KDK step. Returns the
+/// number of element force evaluations.
+// Component ranges k*i..k*i+k index several columns at once.
+#[allow(clippy::needless_range_loop)]
 pub fn block_leapfrog<S: ActiveSeparable>(
     system: &mut S,
     sched: &mut BlockSteps,
@@ -311,6 +318,19 @@ pub fn block_leapfrog<S: ActiveSeparable>(
 ) -> Result<u64, crate::TimeError<S::Error>> {
     let k = system.components();
     let n = sched.bin.len();
+    for (name, len) in [
+        ("q.len()", q.len()),
+        ("v.len()", v.len()),
+        ("a.len()", a.len()),
+    ] {
+        if len != k * n {
+            return Err(crate::TimeError::InvalidParameter {
+                name,
+                value: len as f64,
+                reason: "must be components × the scheduler's elements",
+            });
+        }
+    }
     let mut dt = vec![0.0; n];
     system.criteria(q, v, a, &mut dt);
     let bad = |e: BlockError| crate::TimeError::InvalidParameter {
@@ -323,31 +343,32 @@ pub fn block_leapfrog<S: ActiveSeparable>(
     };
     sched.start(&dt).map_err(bad)?;
     sched.limit(|i, f| system.neighbours(i, f));
-    for i in 0..n {
-        let h = 0.5 * sched.step_dt(i);
-        for c in k * i..k * i + k {
-            v[c] += h * a[c];
-        }
-    }
+    // Component c belongs to element c / k.
+    let mut kick = crate::BlockKick::default();
+    kick.open_all(|c| sched.step_dt(c / k), v, a)?;
+    let mut t_kick = vec![0.0; k * n];
+    let mut moved = vec![0.0; k * n];
     let mut active = Vec::new();
     let mut evals = 0u64;
-    let mut t = 0.0;
+    let mut tau = 0.0;
     while let Some(dt_sub) = sched.advance() {
-        for (qc, vc) in q.iter_mut().zip(v.iter()) {
-            *qc += dt_sub * vc;
+        tau += dt_sub;
+        if sched.is_done() {
+            tau = sched.dt_max;
         }
-        t += dt_sub;
+        kick.drift_predict(dt_sub, tau, &t_kick, q, v, a, &mut moved)?;
         sched.active_into(&mut active);
         system
             .accelerations(&active, q, v, a)
-            .map_err(|error| crate::TimeError::Rate { t, error })?;
+            .map_err(|error| crate::TimeError::Rate { t: tau, error })?;
         evals += active.len() as u64;
         system.criteria(q, v, a, &mut dt);
         // Closing half-kicks of the steps that end, then the new bins.
         for &i in &active {
             let h = 0.5 * sched.step_dt(i);
             for c in k * i..k * i + k {
-                v[c] += h * a[c];
+                kick.close(c, h, v, a);
+                t_kick[c] = tau;
             }
             sched.restart(i, dt[i]).map_err(bad)?;
         }
@@ -357,13 +378,14 @@ pub fn block_leapfrog<S: ActiveSeparable>(
         for &i in &active {
             let h = 0.5 * sched.step_dt(i);
             for c in k * i..k * i + k {
-                v[c] += h * a[c];
+                kick.open(c, h, v, a);
             }
         }
         for w in woken {
             let i = w.element;
+            let cut = 0.5 * (w.old_dt - w.new_dt);
             for c in k * i..k * i + k {
-                v[c] -= 0.5 * (w.old_dt - w.new_dt) * a[c];
+                kick.wake_drifted(c, cut, tau - t_kick[c], q, a);
             }
         }
     }

@@ -1,6 +1,6 @@
 //! Kick-drift-kick leapfrog for separable systems.
 
-use crate::{check_dt, check_finite, TimeError};
+use crate::{check_dt, check_finite, Kick, TimeError};
 
 /// q' = v, v' = a(t, q, v): positions and velocities as flat vectors of the
 /// same length (D components per particle, in any layout the system likes).
@@ -31,7 +31,7 @@ pub trait Separable {
 pub struct Leapfrog {
     a: Vec<f64>,
     a_next: Vec<f64>,
-    v_pred: Vec<f64>,
+    kick: Kick<f64>,
     q0: Vec<f64>,
     v0: Vec<f64>,
     valid: bool,
@@ -47,8 +47,8 @@ impl Leapfrog {
     /// One kick-drift-kick step of size `dt` from `t`:
     /// v^(n+½) = v^n + ½Δt a^n, q^(n+1) = q^n + Δt v^(n+½),
     /// v^(n+1) = v^(n+½) + ½Δt a^(n+1) (velocity Verlet; Swope et al. 1982,
-    /// J. Chem. Phys. 76, 637). On error q and v are left unchanged.
-    #[allow(clippy::needless_range_loop)]
+    /// J. Chem. Phys. 76, 637), with the operations of [`Kick`]. On error
+    /// q and v are left unchanged.
     pub fn step<S: Separable>(
         &mut self,
         system: &mut S,
@@ -66,13 +66,7 @@ impl Leapfrog {
                 reason: "must equal q.len()",
             });
         }
-        for buf in [
-            &mut self.a,
-            &mut self.a_next,
-            &mut self.v_pred,
-            &mut self.q0,
-            &mut self.v0,
-        ] {
+        for buf in [&mut self.a, &mut self.a_next, &mut self.q0, &mut self.v0] {
             if buf.len() != n {
                 buf.resize(n, 0.0);
                 self.valid = false;
@@ -86,21 +80,14 @@ impl Leapfrog {
         }
         self.q0.copy_from_slice(q);
         self.v0.copy_from_slice(v);
-        for i in 0..n {
-            v[i] += 0.5 * dt * self.a[i];
-            q[i] += dt * v[i];
-            self.v_pred[i] = v[i] + 0.5 * dt * self.a[i];
-        }
-        let a_next = &mut self.a_next;
+        // v is the predicted v^(n+½) + ½Δt a^n while a^(n+1) is evaluated.
+        self.kick.open_drift(dt, q, v, &self.a)?;
+        let (kick, a_next) = (&self.kick, &mut self.a_next);
         let result = system
-            .acceleration(t + dt, q, &self.v_pred, a_next)
+            .acceleration(t + dt, q, v, a_next)
             .map_err(|error| TimeError::Rate { t: t + dt, error })
-            .and_then(|()| {
-                for i in 0..n {
-                    v[i] += 0.5 * dt * a_next[i];
-                }
-                check_finite(t, q).and_then(|()| check_finite(t, v))
-            });
+            .and_then(|()| kick.close(dt, v, a_next))
+            .and_then(|()| check_finite(t, q).and_then(|()| check_finite(t, v)));
         match result {
             Ok(()) => {
                 std::mem::swap(&mut self.a, &mut self.a_next);

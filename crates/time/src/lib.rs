@@ -11,7 +11,11 @@
 //! * [`ThetaMethod`]: backward Euler and Crank–Nicolson for linear stiff
 //!   systems y' = A y + b (heat diffusion), with faer's sparse LU;
 //! * [`BlockSteps`]: hierarchical block timesteps (power-of-two bins, the
-//!   4x neighbour limiter with wake-up).
+//!   4x neighbour limiter with wake-up), stepped by [`block_leapfrog`];
+//! * [`Kick`] and [`BlockKick`]: the kick, drift and predict operations of
+//!   both leapfrogs over columns of scalars or fixed-size vectors
+//!   ([`Phase`]), parallel and allocation-free per step; the facade's SPH
+//!   pipeline steps its particles with them.
 //!
 //! Integrators keep their stage buffers and reuse them: after the first
 //! step of a given size no step allocates.
@@ -42,11 +46,13 @@ mod block;
 pub mod criteria;
 mod explicit;
 mod implicit;
+mod kdk;
 mod leapfrog;
 
 pub use block::{block_leapfrog, ActiveSeparable, BlockError, BlockSteps, WokenUp};
 pub use explicit::{Euler, Integrator, Rk4, SspRk2, SspRk3, System};
 pub use implicit::{ImplicitError, ThetaMethod};
+pub use kdk::{BlockKick, Kick, Phase};
 pub use leapfrog::{Leapfrog, Separable};
 
 use thiserror::Error;
