@@ -1328,6 +1328,13 @@ pub fn permuted<T: Clone>(data: &[T], perm: &[u32]) -> Vec<T> {
 /// periodic axis whose block count is not a multiple of 3 the last one or
 /// two blocks get colours of their own, so the wrap keeps the distance.
 /// Hence at most 5^D phases.
+///
+/// Two blocks can touch one particle only if they are at most 2 blocks
+/// apart on every axis; those are the block's *conflicts*.
+/// [`Pruned::par_pairs_once`] runs a block as soon as its conflicts of
+/// earlier phases are done ([`PairSweep::waits`], [`PairSweep::after`])
+/// instead of closing every phase with a barrier, which gives every
+/// particle's sums the same order as the phase-by-phase sweep.
 #[derive(Debug, Clone)]
 pub struct PairSweep {
     /// Dense cells (Morton keys), block after block, each block's in key
@@ -1337,6 +1344,13 @@ pub struct PairSweep {
     blocks: Vec<u32>,
     /// Start of each phase in `blocks`, plus the end.
     phases: Vec<u32>,
+    /// Per block, its conflicts of earlier phases.
+    waits: Vec<u32>,
+    /// Per block, the start of its conflicts of later phases in `later`,
+    /// plus the end.
+    later_start: Vec<u32>,
+    /// The conflicts of later phases, block after block, in block order.
+    later: Vec<u32>,
 }
 
 impl PairSweep {
@@ -1359,6 +1373,129 @@ impl PairSweep {
     /// cell order.
     pub fn block(&self, b: usize) -> &[u32] {
         &self.cells[self.blocks[b] as usize..self.blocks[b + 1] as usize]
+    }
+
+    /// How many blocks of earlier phases block `b` conflicts with (may
+    /// touch a particle of): it may run once they are done.
+    pub fn waits(&self, b: usize) -> u32 {
+        self.waits[b]
+    }
+
+    /// The blocks of later phases that block `b` conflicts with, in block
+    /// order: each waits for `b`.
+    pub fn after(&self, b: usize) -> &[u32] {
+        &self.later[self.later_start[b] as usize..self.later_start[b + 1] as usize]
+    }
+
+    /// Fills `waits` and `later` from each block's position in the block
+    /// lattice (`coord`, with `n_blocks` per axis and the periodic axes):
+    /// two blocks conflict when they are at most 2 apart on every axis,
+    /// across the wrap of a periodic axis.
+    fn link<const D: usize>(
+        &mut self,
+        coord: &[[usize; D]],
+        n_blocks: [usize; D],
+        periodic: [bool; D],
+    ) {
+        let count = self.block_count();
+        // Block lattice index -> block, or MAX where the block is empty.
+        let total: usize = n_blocks.iter().product();
+        let mut at = vec![u32::MAX; total];
+        let index = |c: &[usize; D]| {
+            c.iter()
+                .zip(&n_blocks)
+                .rev()
+                .fold(0, |acc, (&x, &n)| acc * n + x)
+        };
+        for (b, c) in coord.iter().enumerate() {
+            at[index(c)] = b as u32;
+        }
+        let mut phase_of = vec![0u32; count];
+        for p in 0..self.phases() {
+            for b in self.blocks(p) {
+                phase_of[b] = p as u32;
+            }
+        }
+        self.waits = vec![0; count];
+        self.later_start = Vec::with_capacity(count + 1);
+        self.later.clear();
+        let mut near: Vec<u32> = Vec::new();
+        for (b, c) in coord.iter().enumerate() {
+            self.later_start.push(self.later.len() as u32);
+            near.clear();
+            for o in 0..5usize.pow(D as u32) {
+                let mut rest = o;
+                let mut other = [0usize; D];
+                let mut inside = true;
+                for a in 0..D {
+                    let step = (rest % 5) as i64 - 2;
+                    rest /= 5;
+                    let (n, x) = (n_blocks[a] as i64, c[a] as i64 + step);
+                    if periodic[a] {
+                        other[a] = x.rem_euclid(n) as usize;
+                    } else if (0..n).contains(&x) {
+                        other[a] = x as usize;
+                    } else {
+                        inside = false;
+                    }
+                }
+                if inside {
+                    let q = at[index(&other)];
+                    if q != u32::MAX && q as usize != b {
+                        near.push(q);
+                    }
+                }
+            }
+            near.sort_unstable();
+            near.dedup();
+            for &q in &near {
+                if phase_of[q as usize] > phase_of[b] {
+                    self.later.push(q);
+                    self.waits[q as usize] += 1;
+                }
+            }
+        }
+        self.later_start.push(self.later.len() as u32);
+    }
+}
+
+/// The dependency-driven run of a [`PairSweep`] in
+/// [`Pruned::par_pairs_once`]: each block's count of unfinished conflicts
+/// of earlier phases; a block whose count reaches zero is started.
+struct Schedule<'a, R> {
+    sweep: &'a PairSweep,
+    waiting: Vec<std::sync::atomic::AtomicU32>,
+    total: std::sync::atomic::AtomicU64,
+    run: &'a R,
+}
+
+impl<'a, R: Fn(usize) -> u64 + Sync> Schedule<'a, R> {
+    /// Runs block `b` on the pool, then the blocks it leaves with nothing
+    /// to wait for: the first of them on the same job, the rest spawned.
+    fn spawn<'s>(&'s self, s: &rayon::Scope<'s>, b: usize)
+    where
+        'a: 's,
+    {
+        use std::sync::atomic::Ordering;
+        s.spawn(move |s| {
+            let mut next = Some(b);
+            while let Some(b) = next.take() {
+                let sum = (self.run)(b);
+                self.total.fetch_add(sum, Ordering::Relaxed);
+                for &q in self.sweep.after(b) {
+                    // AcqRel: the last of q's conflicts to finish sees the
+                    // others' writes (a release sequence on the counter) and
+                    // hands them to q.
+                    if self.waiting[q as usize].fetch_sub(1, Ordering::AcqRel) == 1 {
+                        if next.is_none() {
+                            next = Some(q as usize);
+                        } else {
+                            self.spawn(s, q as usize);
+                        }
+                    }
+                }
+            }
+        });
     }
 }
 
@@ -1416,7 +1553,12 @@ impl<const D: usize> NeighbourGrid<D> {
             cells: Vec::with_capacity(cells.len()),
             blocks: Vec::new(),
             phases: Vec::new(),
+            waits: Vec::new(),
+            later_start: Vec::new(),
+            later: Vec::new(),
         };
+        // Each block's position in the block lattice.
+        let mut coord: Vec<[usize; D]> = Vec::new();
         let mut last: Option<(u32, u32)> = None;
         for &(phase, block, k) in &cells {
             if last.map(|l| l.0) != Some(phase) {
@@ -1424,12 +1566,20 @@ impl<const D: usize> NeighbourGrid<D> {
             }
             if last != Some((phase, block)) {
                 sweep.blocks.push(sweep.cells.len() as u32);
+                let mut rest = block as usize;
+                coord.push(std::array::from_fn(|a| {
+                    let x = rest % n_blocks[a];
+                    rest /= n_blocks[a];
+                    x
+                }));
             }
             sweep.cells.push(k);
             last = Some((phase, block));
         }
         sweep.blocks.push(sweep.cells.len() as u32);
         sweep.phases.push(sweep.blocks.len() as u32 - 1);
+        let periodic = std::array::from_fn(|a| self.period[a] > 0.0);
+        sweep.link(&coord, n_blocks, periodic);
         sweep
     }
 }
@@ -1597,52 +1747,68 @@ impl<const D: usize> Pruned<'_, D> {
     }
 
     /// Runs `body(cell, rank, i)` for the particle i at every cell-order
-    /// rank, on the grid's [`Pruned::pair_sweep`] schedule: phase
-    /// after phase, the blocks of a phase in parallel, the particles of a
-    /// block one after another in cell order. `cell.after(rank, f)` calls
+    /// rank, on the grid's [`Pruned::pair_sweep`] schedule: the particles
+    /// of a block one after another in cell order, and a block started as
+    /// soon as the blocks of earlier phases it conflicts with are done
+    /// (without a barrier between phases, so a thread that finishes early
+    /// moves on to later phases). `cell.after(rank, f)` calls
     /// `f(j, r_i − r_j, |r_ij|)` for i's pairs with the particles after it
-    /// in cell order ([`CellPairs::after`]). Two blocks of one phase never
-    /// touch the same particle, as i or as a neighbour, so a body that adds
-    /// each pair's terms to both particles' sums writes every sum from one
-    /// thread at a time, in the same order on any number of threads.
-    /// Returns the sum of what the bodies return (e.g. their distance
-    /// evaluations).
+    /// in cell order ([`CellPairs::after`]). Blocks that may touch the same
+    /// particle, as i or as a neighbour, never run at once and run in phase
+    /// order, so a body that adds each pair's terms to both particles' sums
+    /// writes every sum from one thread at a time, in the same order on any
+    /// number of threads (the order of the phase-by-phase sweep). Returns
+    /// the sum of what the bodies return (e.g. their distance evaluations).
     pub fn par_pairs_once<B>(&self, body: B) -> u64
     where
         B: Fn(&CellPairs<'_, D>, usize, usize) -> u64 + Sync,
     {
+        use std::sync::atomic::{AtomicU32, AtomicU64};
         let sweep = self.pair_sweep();
         let stencil = self.cell_stencil();
         let order = &self.grid.order;
-        let mut total = 0;
-        for phase in 0..sweep.phases() {
-            total += sweep
-                .blocks(phase)
-                .into_par_iter()
-                .map(|b| {
-                    let mut sum = 0;
-                    let mut cell = CellPairs {
-                        view: self,
-                        kept: Vec::new(),
-                        fallback: stencil.is_none(),
-                    };
-                    for &key in sweep.block(b) {
-                        if let Some(st) = &stencil {
-                            self.near_cells(key, st, &mut cell.kept);
-                        }
-                        let (lo, hi) = (
-                            self.grid.offsets[key as usize] as usize,
-                            self.grid.offsets[key as usize + 1] as usize,
-                        );
-                        for (k, &i) in order[lo..hi].iter().enumerate() {
-                            sum += body(&cell, lo + k, i as usize);
-                        }
-                    }
-                    sum
-                })
-                .sum::<u64>();
+        let run = |b: usize| {
+            let mut sum = 0;
+            let mut cell = CellPairs {
+                view: self,
+                kept: Vec::new(),
+                fallback: stencil.is_none(),
+            };
+            for &key in sweep.block(b) {
+                if let Some(st) = &stencil {
+                    self.near_cells(key, st, &mut cell.kept);
+                }
+                let (lo, hi) = (
+                    self.grid.offsets[key as usize] as usize,
+                    self.grid.offsets[key as usize + 1] as usize,
+                );
+                for (k, &i) in order[lo..hi].iter().enumerate() {
+                    sum += body(&cell, lo + k, i as usize);
+                }
+            }
+            sum
+        };
+        if rayon::current_num_threads() == 1 {
+            // The phase order itself satisfies every wait.
+            return (0..sweep.block_count()).map(run).sum();
         }
-        total
+        let schedule = Schedule {
+            sweep: &sweep,
+            waiting: (0..sweep.block_count())
+                .map(|b| AtomicU32::new(sweep.waits(b)))
+                .collect(),
+            total: AtomicU64::new(0),
+            run: &run,
+        };
+        rayon::scope(|s| {
+            for b in 0..sweep.block_count() {
+                if sweep.waits(b) == 0 {
+                    schedule.spawn(s, b);
+                }
+            }
+        });
+        // Every spawned job has ended when the scope returns.
+        schedule.total.into_inner()
     }
 
     /// The width w = R + 2σ that no pair spans in dense cells: R the largest

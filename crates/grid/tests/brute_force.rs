@@ -118,6 +118,48 @@ fn check_sweep<const D: usize>(
     }
     assert!(covered.iter().all(|&c| c), "every rank in a block");
     assert!(sweep.phases() <= 5usize.pow(D as u32));
+    // The waits: two blocks that touch one particle are linked, the one of
+    // the earlier phase first, and each block waits for exactly the blocks
+    // that list it.
+    let mut phase_of = vec![0; sweep.block_count()];
+    let mut touching: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for phase in 0..sweep.phases() {
+        for b in sweep.blocks(phase) {
+            phase_of[b] = phase;
+            for &key in sweep.block(b) {
+                for k in grid.dense_cell(key) {
+                    let i = order[k] as usize;
+                    for &j in std::iter::once(&i).chain(&neighbours[i]) {
+                        if touching[j].last() != Some(&b) {
+                            touching[j].push(b);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    for (j, blocks) in touching.iter().enumerate() {
+        for &b1 in blocks {
+            for &b2 in blocks {
+                if phase_of[b1] < phase_of[b2] {
+                    assert!(
+                        sweep.after(b1).contains(&(b2 as u32)),
+                        "particle {j}: block {b2} does not wait for block {b1}"
+                    );
+                }
+            }
+        }
+    }
+    let mut listed = vec![0u32; sweep.block_count()];
+    for b in 0..sweep.block_count() {
+        for &q in sweep.after(b) {
+            assert!(phase_of[q as usize] > phase_of[b], "block {q} after {b}");
+            listed[q as usize] += 1;
+        }
+    }
+    for (b, &l) in listed.iter().enumerate() {
+        assert_eq!(sweep.waits(b), l, "waits of block {b}");
+    }
     // The sweep itself: every rank once, with the pairs of
     // `symmetric_after` (in cell order of j with cell pairs, else in the
     // query's order).
