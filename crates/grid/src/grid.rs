@@ -1523,8 +1523,9 @@ impl<const D: usize> NeighbourGrid<D> {
     }
 
     /// The schedule of a pair-once sweep whose pairs span less than `w`
-    /// (see [`Pruned::pair_sweep`]).
-    fn sweep_for(&self, w: f64) -> PairSweep {
+    /// (see [`Pruned::pair_sweep`]); its waits only if `linked` (one
+    /// thread runs the phases in order and needs none).
+    fn sweep_for(&self, w: f64, linked: bool) -> PairSweep {
         let n_d = 1usize << self.level_dense;
         let mut per_block = [1usize; D];
         let mut n_blocks = [1usize; D];
@@ -1578,8 +1579,10 @@ impl<const D: usize> NeighbourGrid<D> {
         }
         sweep.blocks.push(sweep.cells.len() as u32);
         sweep.phases.push(sweep.blocks.len() as u32 - 1);
-        let periodic = std::array::from_fn(|a| self.period[a] > 0.0);
-        sweep.link(&coord, n_blocks, periodic);
+        if linked {
+            let periodic = std::array::from_fn(|a| self.period[a] > 0.0);
+            sweep.link(&coord, n_blocks, periodic);
+        }
         sweep
     }
 }
@@ -1764,7 +1767,8 @@ impl<const D: usize> Pruned<'_, D> {
         B: Fn(&CellPairs<'_, D>, usize, usize) -> u64 + Sync,
     {
         use std::sync::atomic::{AtomicU32, AtomicU64};
-        let sweep = self.pair_sweep();
+        let threads = rayon::current_num_threads();
+        let sweep = self.grid.sweep_for(self.pair_width(), threads > 1);
         let stencil = self.cell_stencil();
         let order = &self.grid.order;
         let run = |b: usize| {
@@ -1788,7 +1792,7 @@ impl<const D: usize> Pruned<'_, D> {
             }
             sum
         };
-        if rayon::current_num_threads() == 1 {
+        if threads == 1 {
             // The phase order itself satisfies every wait.
             return (0..sweep.block_count()).map(run).sum();
         }
@@ -1824,7 +1828,7 @@ impl<const D: usize> Pruned<'_, D> {
     /// this view's positions and radii: O(dense cells), no per-particle
     /// storage.
     pub fn pair_sweep(&self) -> PairSweep {
-        self.grid.sweep_for(self.pair_width())
+        self.grid.sweep_for(self.pair_width(), true)
     }
 
     /// Half-width in dense cells, per axis, of the stencil of dense cells
