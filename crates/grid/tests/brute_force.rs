@@ -182,6 +182,27 @@ fn check_sweep<const D: usize>(
         got.sort_by_key(|g| rank[g.0]);
         assert_eq!(got, want, "rank {k}");
     }
+    // The order in which each particle is touched (as i or as a partner)
+    // is the same on 1 and 8 threads: what makes the sums' bits the same.
+    let touches = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let log: Vec<std::sync::Mutex<Vec<u32>>> =
+            (0..n).map(|_| std::sync::Mutex::new(Vec::new())).collect();
+        pool.install(|| {
+            view.par_pairs_once(|cell, k, i| {
+                log[i].lock().unwrap().push(k as u32);
+                cell.after(k, |j, _, _| log[j].lock().unwrap().push(k as u32));
+                0
+            })
+        });
+        log.into_iter()
+            .map(|m| m.into_inner().unwrap())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(touches(1), touches(8), "order of touches per particle");
 }
 
 fn check_set<const D: usize>(simbox: &SimBox<D>, x: &[SVector<f64, D>], r: &[f64], skin: f64) {

@@ -319,8 +319,9 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
 
 /// Per-particle sums of a pair-once sweep, `width` f64 slots per particle.
 /// The sweep's schedule lets one thread at a time touch a particle, and
-/// rayon's joins order one phase before the next, so relaxed loads and
-/// stores suffice: the atomics only make the sharing expressible safely
+/// hands a block the writes of the blocks it waited for (acquire-release
+/// counters in [`hydrokit_grid::Pruned::par_pairs_once`]), so relaxed loads
+/// and stores suffice: the atomics only make the sharing expressible safely
 /// (on x86-64 they compile to plain moves).
 pub(crate) struct Sums {
     width: usize,

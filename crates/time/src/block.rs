@@ -31,7 +31,8 @@ pub enum BlockError {
 
 /// A step shortened by the neighbour limiter while it was running: the
 /// driver corrects the element's opening half-kick from `old_dt/2` to
-/// `new_dt/2` (v −= a (old_dt − new_dt)/2).
+/// `new_dt/2` (v −= a (old_dt − new_dt)/2) and its drift since that kick
+/// (q −= (τ − t_i) a (old_dt − new_dt)/2; [`crate::BlockKick::wake_drifted`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WokenUp {
     /// The element.

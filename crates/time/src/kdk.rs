@@ -266,6 +266,12 @@ impl<T: Phase> BlockKick<T> {
     /// Element i's closing half-kick at the end of its step,
     /// y_i = y_i^(½) + ½Δt_i ẏ_i (`half_dt` = ½Δt_i), which is also its
     /// new kicked value. The caller sets its kick time.
+    ///
+    /// # Panics
+    ///
+    /// If `i` is not an element of the last [`Self::open_all`], or of `y`
+    /// or `rate` (this, [`Self::open`], [`Self::wake`] and
+    /// [`Self::wake_drifted`] index one element of a driver's own columns).
     pub fn close(&mut self, i: usize, half_dt: f64, y: &mut [T], rate: &[T]) {
         y[i] = self.half[i].add_scaled(half_dt, rate[i]);
         self.kicked[i] = y[i];
@@ -273,6 +279,10 @@ impl<T: Phase> BlockKick<T> {
 
     /// Element i's opening half-kick of its new step,
     /// y_i^(½) = y_i + ½Δt_i ẏ_i (`half_dt` = ½Δt_i).
+    ///
+    /// # Panics
+    ///
+    /// As [`Self::close`].
     pub fn open(&mut self, i: usize, half_dt: f64, y: &[T], rate: &[T]) {
         self.half[i] = y[i].add_scaled(half_dt, rate[i]);
     }
@@ -280,6 +290,10 @@ impl<T: Phase> BlockKick<T> {
     /// A running step shortened by the neighbour limiter
     /// ([`crate::WokenUp`]): the opening half-kick is corrected from
     /// ½Δt_old to ½Δt_new, y^(½) −= `cut` ẏ with cut = (Δt_old − Δt_new)/2.
+    ///
+    /// # Panics
+    ///
+    /// As [`Self::close`].
     pub fn wake(&mut self, i: usize, cut: f64, rate: &[T]) {
         self.half[i] = self.half[i].add_scaled(-cut, rate[i]);
     }
@@ -288,6 +302,10 @@ impl<T: Phase> BlockKick<T> {
     /// drift since the kick (`since` = τ − t_i) used the longer half-kick
     /// too, so x_i −= since · cut · a_i, and the step is exactly a KDK step
     /// of the shortened length.
+    ///
+    /// # Panics
+    ///
+    /// As [`Self::close`].
     pub fn wake_drifted(&mut self, i: usize, cut: f64, since: f64, x: &mut [T], a: &[T]) {
         self.wake(i, cut, a);
         x[i] = x[i].add_scaled(-(since * cut), a[i]);
