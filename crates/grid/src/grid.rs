@@ -131,6 +131,92 @@ impl<const D: usize> ScanBuf<D> {
     }
 }
 
+/// Most pairs a [`PairChunk`] holds: two scan chunks, so the accepted
+/// candidates of one more scan chunk always fit after those it holds.
+pub const PAIR_CHUNK: usize = 2 * CHUNK;
+
+/// One particle's pairs handed over together by
+/// [`CellPairs::after_chunks`], in structure-of-arrays form: the
+/// neighbours' indices, the separations r_i − r_j axis by axis and the
+/// distances |r_ij|, each a slice of [`PairChunk::len`] entries. A pair
+/// loop evaluates its kernel over these slices in a loop without branches
+/// or index look-ups, which the compiler vectorises, before the scalar
+/// part that reads the neighbours' fields and adds to their sums.
+#[derive(Debug, Clone)]
+pub struct PairChunk<const D: usize> {
+    len: usize,
+    j: [u32; PAIR_CHUNK],
+    dx: [[f64; PAIR_CHUNK]; D],
+    /// |r_ij|², made |r_ij| by [`PairChunk::emit_squared`].
+    r: [f64; PAIR_CHUNK],
+}
+
+impl<const D: usize> PairChunk<D> {
+    fn new() -> Self {
+        Self {
+            len: 0,
+            j: [0; PAIR_CHUNK],
+            dx: [[0.0; PAIR_CHUNK]; D],
+            r: [0.0; PAIR_CHUNK],
+        }
+    }
+
+    /// Pairs held.
+    #[inline(always)]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no pair is held.
+    #[inline(always)]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The neighbours' particle indices.
+    #[inline(always)]
+    pub fn j(&self) -> &[u32] {
+        &self.j[..self.len]
+    }
+
+    /// Component `axis` of the separations r_i − r_j (nearest image).
+    ///
+    /// # Panics
+    /// If `axis` ≥ D.
+    #[inline(always)]
+    pub fn dx(&self, axis: usize) -> &[f64] {
+        &self.dx[axis][..self.len]
+    }
+
+    /// The distances |r_ij|.
+    #[inline(always)]
+    pub fn r(&self) -> &[f64] {
+        &self.r[..self.len]
+    }
+
+    /// The separation r_i − r_j of pair `k`.
+    ///
+    /// # Panics
+    /// If `k` ≥ [`PairChunk::len`].
+    #[inline(always)]
+    pub fn separation(&self, k: usize) -> SVector<f64, D> {
+        assert!(k < self.len, "pair {k} of a chunk of {}", self.len);
+        SVector::from_fn(|a, _| self.dx[a][k])
+    }
+
+    /// Hands the pairs, their `r` still squared, to `f` with distances,
+    /// and empties the chunk.
+    #[inline(always)]
+    fn emit_squared(&mut self, f: &mut impl FnMut(&PairChunk<D>)) {
+        // Over the chunk at once: vectorised square roots.
+        for r in &mut self.r[..self.len] {
+            *r = r.sqrt();
+        }
+        f(self);
+        self.len = 0;
+    }
+}
+
 /// The bounding box and largest radius of every dense cell's particles at
 /// one set of positions and radii (see [`NeighbourGrid::pruned`]). Stored
 /// as f32 rounded outwards, so a box is never smaller than its particles'
@@ -856,6 +942,70 @@ impl<const D: usize> NeighbourGrid<D> {
             }
         }
         hi - lo
+    }
+
+    /// The distance test of [`Self::scan_run`] over the run
+    /// `order[lo..hi]` with image `shift` (the probe's image shift is never
+    /// whole-box here), compacting the accepted candidates into `chunk`
+    /// with their squared distances and handing it to `f` whenever another
+    /// scan chunk might not fit. Returns the distance evaluations.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn scan_run_chunk(
+        &self,
+        x: &SVector<f64, D>,
+        shift: &SVector<f64, D>,
+        lo: usize,
+        hi: usize,
+        positions: &[SVector<f64, D>],
+        limit2: impl Fn(usize) -> f64,
+        chunk: &mut PairChunk<D>,
+        f: &mut impl FnMut(&PairChunk<D>),
+    ) -> usize {
+        #[inline(always)]
+        fn test<const D: usize>(
+            chunk: &mut PairChunk<D>,
+            m: usize,
+            x: &SVector<f64, D>,
+            xj: &SVector<f64, D>,
+            shift: &SVector<f64, D>,
+            j: usize,
+            limit2: f64,
+        ) -> usize {
+            // The separation as in `scan_run`, for the same bits.
+            let mut dx = x - xj;
+            dx -= shift;
+            let d2 = dx.norm_squared();
+            chunk.j[m] = j as u32;
+            for a in 0..D {
+                chunk.dx[a][m] = dx[a];
+            }
+            chunk.r[m] = d2;
+            m + (d2 < limit2) as usize
+        }
+        let mut start = lo;
+        while start < hi {
+            if chunk.len > PAIR_CHUNK - CHUNK {
+                chunk.emit_squared(f);
+            }
+            let end = (start + CHUNK).min(hi);
+            let mut m = chunk.len;
+            if self.identity {
+                // Particles numbered in cell order: a contiguous slice.
+                for (k, xj) in positions[start..end].iter().enumerate() {
+                    let j = start + k;
+                    m = test(chunk, m, x, xj, shift, j, limit2(j));
+                }
+            } else {
+                for &j in &self.order[start..end] {
+                    let j = j as usize;
+                    m = test(chunk, m, x, &positions[j], shift, j, limit2(j));
+                }
+            }
+            chunk.len = m;
+            start = end;
+        }
+        hi.saturating_sub(lo)
     }
 
     /// Checks a query point and radius of [`NeighbourGrid::gather_point`].
@@ -1627,6 +1777,9 @@ pub struct CellPairs<'a, const D: usize> {
     kept: Vec<NearCell<D>>,
     /// The stencil is too wide for cell pairs: each particle queries alone.
     fallback: bool,
+    /// The pairs being gathered for the caller, reused from particle to
+    /// particle of the block.
+    chunk: PairChunk<D>,
 }
 
 impl<const D: usize> CellPairs<'_, D> {
@@ -1634,32 +1787,63 @@ impl<const D: usize> CellPairs<'_, D> {
     /// (|r_ij| < max(r_i, r_j)) of the particle at cell-order `rank` (a
     /// particle of this cell) that comes after it in cell order: the pairs
     /// of [`Pruned::symmetric_after`], in cell order of j (in that query's
-    /// order where the stencil is too wide for cell pairs). Returns the
-    /// distance evaluations.
+    /// order where the stencil is too wide for cell pairs). The pairs of
+    /// [`CellPairs::after_chunks`] one at a time. Returns the distance
+    /// evaluations.
     #[inline]
-    pub fn after<F>(&self, rank: usize, mut f: F) -> usize
+    pub fn after<F>(&mut self, rank: usize, mut f: F) -> usize
     where
         F: FnMut(usize, &SVector<f64, D>, f64),
     {
+        self.after_chunks(rank, |c| {
+            for (k, (&j, &r)) in c.j().iter().zip(c.r()).enumerate() {
+                f(j as usize, &c.separation(k), r);
+            }
+        })
+    }
+
+    /// The pairs of [`CellPairs::after`], in the same order, handed to `f`
+    /// a [`PairChunk`] at a time (at most [`PAIR_CHUNK`] pairs, never
+    /// empty): the distance test runs over a scan chunk of candidates
+    /// without a data-dependent branch, and the accepted ones gather in the
+    /// chunk until another scan chunk might not fit. Returns the distance
+    /// evaluations.
+    #[inline]
+    pub fn after_chunks<F>(&mut self, rank: usize, mut f: F) -> usize
+    where
+        F: FnMut(&PairChunk<D>),
+    {
         let view = self.view;
+        let chunk = &mut self.chunk;
+        chunk.len = 0;
         if self.fallback {
-            return view.symmetric_after_unchecked(rank, f);
+            let evaluated = view.symmetric_after_unchecked(rank, |j, dx, r| {
+                let m = chunk.len;
+                chunk.j[m] = j as u32;
+                for a in 0..D {
+                    chunk.dx[a][m] = dx[a];
+                }
+                chunk.r[m] = r;
+                chunk.len = m + 1;
+                if chunk.len == PAIR_CHUNK {
+                    f(chunk);
+                    chunk.len = 0;
+                }
+            });
+            if chunk.len > 0 {
+                f(chunk);
+                chunk.len = 0;
+            }
+            return evaluated;
         }
         let g = view.grid;
         let (positions, radii, b) = (view.positions, view.radii, &view.bounds);
         let i = g.order[rank] as usize;
         let (x, r_i) = (positions[i], radii[i]);
-        let probe = Probe {
-            x,
-            rel: [0.0; D],
-            full: [false; D],
-            any_full: false,
-        };
         let limit2 = |j: usize| {
             let r = r_i.max(radii[j]);
             r * r
         };
-        let mut accept = |j, dx: &SVector<f64, D>, d2: f64| f(j, dx, d2.sqrt());
         let mut evaluated = 0;
         for near in &self.kept {
             let lo = (near.lo as usize).max(rank + 1);
@@ -1680,7 +1864,11 @@ impl<const D: usize> CellPairs<'_, D> {
             if d2 * (1.0 - 1e-12) >= reach * reach {
                 continue;
             }
-            evaluated += g.scan_run(&probe, &near.shift, lo, hi, positions, limit2, &mut accept);
+            evaluated +=
+                g.scan_run_chunk(&x, &near.shift, lo, hi, positions, limit2, chunk, &mut f);
+        }
+        if chunk.len > 0 {
+            chunk.emit_squared(&mut f);
         }
         evaluated
     }
@@ -1764,7 +1952,19 @@ impl<const D: usize> Pruned<'_, D> {
     /// the sum of what the bodies return (e.g. their distance evaluations).
     pub fn par_pairs_once<B>(&self, body: B) -> u64
     where
-        B: Fn(&CellPairs<'_, D>, usize, usize) -> u64 + Sync,
+        B: Fn(&mut CellPairs<'_, D>, usize, usize) -> u64 + Sync,
+    {
+        self.par_pairs_once_with(|| (), |cell, (), rank, i| body(cell, rank, i))
+    }
+
+    /// [`Pruned::par_pairs_once`] with scratch state: `body(cell, state,
+    /// rank, i)`, `state` made by `init` once per block and reused for its
+    /// particles (as rayon's `map_init`), e.g. the per-chunk arrays of a
+    /// loop over [`CellPairs::after_chunks`].
+    pub fn par_pairs_once_with<S, I, B>(&self, init: I, body: B) -> u64
+    where
+        I: Fn() -> S + Sync,
+        B: Fn(&mut CellPairs<'_, D>, &mut S, usize, usize) -> u64 + Sync,
     {
         use std::sync::atomic::{AtomicU32, AtomicU64};
         let threads = rayon::current_num_threads();
@@ -1777,7 +1977,9 @@ impl<const D: usize> Pruned<'_, D> {
                 view: self,
                 kept: Vec::new(),
                 fallback: stencil.is_none(),
+                chunk: PairChunk::new(),
             };
+            let mut state = init();
             for &key in sweep.block(b) {
                 if let Some(st) = &stencil {
                     self.near_cells(key, st, &mut cell.kept);
@@ -1787,7 +1989,7 @@ impl<const D: usize> Pruned<'_, D> {
                     self.grid.offsets[key as usize + 1] as usize,
                 );
                 for (k, &i) in order[lo..hi].iter().enumerate() {
-                    sum += body(&cell, lo + k, i as usize);
+                    sum += body(&mut cell, &mut state, lo + k, i as usize);
                 }
             }
             sum

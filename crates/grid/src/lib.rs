@@ -38,7 +38,7 @@ mod simbox;
 mod skin;
 
 pub use error::GridError;
-pub use grid::{permuted, CellPairs, NeighbourGrid, PairSweep, Pruned};
+pub use grid::{permuted, CellPairs, NeighbourGrid, PairChunk, PairSweep, Pruned, PAIR_CHUNK};
 pub use simbox::{Axis, SimBox};
 pub use skin::{max_displacement, GridBuild, GridCache, GridCacheState, Skin};
 

@@ -2,7 +2,7 @@
 //! random, clustered, lattice (points exactly on cell faces), periodic-wrap
 //! and degenerate configurations.
 
-use hydrokit_grid::{Axis, GridError, NeighbourGrid, SimBox};
+use hydrokit_grid::{Axis, GridError, NeighbourGrid, SimBox, PAIR_CHUNK};
 use nalgebra::SVector;
 use proptest::prelude::*;
 
@@ -173,7 +173,33 @@ fn check_sweep<const D: usize>(
         1
     });
     assert_eq!(visited, n as u64);
+    // The same pairs in chunks: never empty, never over capacity, the
+    // distances those of the separations.
+    let chunked = std::sync::Mutex::new(vec![None; n]);
+    view.par_pairs_once(|cell, k, _| {
+        let mut got = Vec::new();
+        cell.after_chunks(k, |c| {
+            assert!(
+                !c.is_empty() && c.len() <= PAIR_CHUNK,
+                "chunk of {}",
+                c.len()
+            );
+            assert_eq!((c.j().len(), c.r().len()), (c.len(), c.len()));
+            for (q, (&j, &d)) in c.j().iter().zip(c.r()).enumerate() {
+                let dx = c.separation(q);
+                for a in 0..D {
+                    assert_eq!(c.dx(a)[q], dx[a]);
+                }
+                assert!((dx.norm() - d).abs() <= 1e-15 * d, "{d} against {dx}");
+                got.push((j as usize, dx, d));
+            }
+        });
+        chunked.lock().unwrap()[k] = Some(got);
+        0
+    });
+    let chunked = chunked.into_inner().unwrap();
     for (k, got) in seen.into_inner().unwrap().into_iter().enumerate() {
+        assert_eq!(chunked[k], got, "rank {k}: chunks against pairs");
         let mut want = Vec::new();
         view.symmetric_after(k, |j, dx, d| want.push((j, *dx, d)))
             .unwrap();

@@ -8,15 +8,7 @@
 //! −405 + 480 − 75 at q = 0), so there the expanded polynomial, whose f' is
 //! q times a polynomial, keeps full relative accuracy as q → 0.
 
-use crate::{dim_index, Kernel};
-
-/// `a` if `c`, else `b`, as a select rather than a branch.
-#[inline(always)]
-fn select(c: bool, a: f64, b: f64) -> f64 {
-    // Blend by mask: compiles to a compare and bitwise ops, or a blend.
-    let mask = (c as u64).wrapping_neg();
-    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
-}
+use crate::{dim_index, select, Kernel};
 
 /// (a − q)_+ : the truncated power base.
 #[inline(always)]
@@ -111,17 +103,20 @@ impl<const D: usize> Kernel<D> for QuarticSpline {
     #[inline(always)]
     fn shape_and_deriv(q: f64) -> (f64, f64) {
         let q2 = q * q;
-        if q < 0.5 {
-            // 115/8 − 15q² + 6q⁴
-            (
-                115.0 / 8.0 + q2 * (-15.0 + 6.0 * q2),
-                q * (-30.0 + 24.0 * q2),
-            )
-        } else {
-            let (a, b) = (tp(2.5, q), tp(1.5, q));
-            let (a3, b3) = (a * a * a, b * b * b);
-            (a3 * a - 5.0 * (b3 * b), -4.0 * a3 + 20.0 * b3)
-        }
+        // 115/8 − 15q² + 6q⁴
+        let inner = (
+            115.0 / 8.0 + q2 * (-15.0 + 6.0 * q2),
+            q * (-30.0 + 24.0 * q2),
+        );
+        let (a, b) = (tp(2.5, q), tp(1.5, q));
+        let (a3, b3) = (a * a * a, b * b * b);
+        let outer = (a3 * a - 5.0 * (b3 * b), -4.0 * a3 + 20.0 * b3);
+        // Both pieces and a select: no branch in a loop over pairs.
+        let near = q < 0.5;
+        (
+            select(near, inner.0, outer.0),
+            select(near, inner.1, outer.1),
+        )
     }
 }
 
@@ -147,16 +142,19 @@ impl<const D: usize> Kernel<D> for QuinticSpline {
     #[inline(always)]
     fn shape_and_deriv(q: f64) -> (f64, f64) {
         let q2 = q * q;
-        if q < 1.0 {
-            // 66 − 60q² + 30q⁴ − 10q⁵
-            (
-                66.0 + q2 * (-60.0 + q2 * (30.0 - 10.0 * q)),
-                q * (-120.0 + q2 * (120.0 - 50.0 * q)),
-            )
-        } else {
-            let (a, b) = (tp(3.0, q), tp(2.0, q));
-            let (a4, b4) = ((a * a) * (a * a), (b * b) * (b * b));
-            (a4 * a - 6.0 * (b4 * b), -5.0 * a4 + 30.0 * b4)
-        }
+        // 66 − 60q² + 30q⁴ − 10q⁵
+        let inner = (
+            66.0 + q2 * (-60.0 + q2 * (30.0 - 10.0 * q)),
+            q * (-120.0 + q2 * (120.0 - 50.0 * q)),
+        );
+        let (a, b) = (tp(3.0, q), tp(2.0, q));
+        let (a4, b4) = ((a * a) * (a * a), (b * b) * (b * b));
+        let outer = (a4 * a - 6.0 * (b4 * b), -5.0 * a4 + 30.0 * b4);
+        // Both pieces and a select: no branch in a loop over pairs.
+        let near = q < 1.0;
+        (
+            select(near, inner.0, outer.0),
+            select(near, inner.1, outer.1),
+        )
     }
 }

@@ -53,6 +53,17 @@ pub use error::KernelError;
 pub use kind::{KernelKind, KernelVisitor};
 pub use wendland::{WendlandC2, WendlandC4, WendlandC6};
 
+/// `a` if `c`, else `b`, as a select rather than a branch: both are
+/// computed, and the choice is a mask, so a loop over pairs that uses it
+/// keeps no data-dependent branch and the compiler can vectorise it (an
+/// `if` on a float comparison is often turned back into a jump).
+#[inline(always)]
+pub fn select(c: bool, a: f64, b: f64) -> f64 {
+    // Blend by mask: compiles to a compare and bitwise ops, or a blend.
+    let mask = (c as u64).wrapping_neg();
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}
+
 use nalgebra::SVector;
 use std::f64::consts::PI;
 

@@ -3,8 +3,8 @@
 
 use crate::forces::Sums;
 use crate::{Particles, SphError};
-use hydrokit_grid::{GridCache, Pruned, SimBox};
-use hydrokit_kernel::Kernel;
+use hydrokit_grid::{GridCache, Pruned, SimBox, PAIR_CHUNK};
+use hydrokit_kernel::{select, Kernel};
 use nalgebra::SVector;
 use rayon::prelude::*;
 
@@ -427,6 +427,34 @@ fn curl_terms<const D: usize>(m: f64, v: &SVector<f64, D>, g: &SVector<f64, D>) 
     }
 }
 
+/// A block's scratch for the first pass over one
+/// [`hydrokit_grid::PairChunk`]: h_j, and W, ∂W/∂h and ∂W/∂r / |r_ij| at
+/// h_i and at h_j.
+struct ChunkValues {
+    h_j: [f64; PAIR_CHUNK],
+    w_i: [f64; PAIR_CHUNK],
+    dh_i: [f64; PAIR_CHUNK],
+    f_i: [f64; PAIR_CHUNK],
+    w_j: [f64; PAIR_CHUNK],
+    dh_j: [f64; PAIR_CHUNK],
+    f_j: [f64; PAIR_CHUNK],
+}
+
+impl ChunkValues {
+    fn new() -> Self {
+        let z = [0.0; PAIR_CHUNK];
+        Self {
+            h_j: z,
+            w_i: z,
+            dh_i: z,
+            f_i: z,
+            w_j: z,
+            dh_j: z,
+            f_j: z,
+        }
+    }
+}
+
 /// The sums of the h iteration's first step for every particle at its
 /// current h, each pair evaluated once for both particles on the grid's
 /// colour schedule (see [`hydrokit_grid::Pruned::par_pairs_once`]):
@@ -449,40 +477,64 @@ fn first_pass<K: Kernel<D>, const D: usize>(
         }
     });
     let curls = curl_components(D);
-    grid.par_pairs_once(|cell, rank, i| {
-        let (h_i, m_i, v_i, x_support) = (p.h[i], p.m[i], p.v[i], K::SUPPORT * p.h[i]);
+    grid.par_pairs_once_with(ChunkValues::new, |cell, t, rank, i| {
+        let (s_i, m_i, v_i, x_support) =
+            (kernel.scale(p.h[i]), p.m[i], p.v[i], K::SUPPORT * p.h[i]);
         let (mut rho, mut drho, mut div, mut count) = (0.0, 0.0, 0.0, 0.0);
         let mut curl = [0.0; 3];
         let mut pairs = 0;
-        cell.after(rank, |j, dx, r| {
-            pairs += 1;
-            let (h_j, m_j) = (p.h[j], p.m[j]);
-            let v_ij = v_i - p.v[j];
-            let k_i = kernel.eval(r, h_i);
-            let k_j = kernel.eval(r, h_j);
-            rho += m_j * k_i.w;
-            drho += m_j * k_i.dw_dh;
-            // ∇_i W_ij(h) = r_ij/|r_ij| ∂W/∂r, and r > 0 for two particles.
-            let inv_r = if r > 0.0 { 1.0 / r } else { 0.0 };
-            let g_i = dx * (k_i.dw_dr * inv_r);
-            let g_j = dx * (k_j.dw_dr * inv_r);
-            div -= m_j * v_ij.dot(&g_i);
-            let c_i = curl_terms(m_j, &v_ij, &g_i);
-            for (c, v) in curl.iter_mut().zip(c_i) {
-                *c += v;
+        cell.after_chunks(rank, |c| {
+            let n = c.len();
+            pairs += n;
+            for (h_j, &j) in t.h_j.iter_mut().zip(c.j()) {
+                *h_j = p.h[j as usize];
             }
-            count += (r < x_support) as u8 as f64;
-            // j's side: v_ji = −v_ij and ∇_j W_ji(h_j) = −g_j, so the
-            // products keep their sign.
-            sums.add(j, RHO, m_i * k_j.w);
-            sums.add(j, DRHO_DH, m_i * k_j.dw_dh);
-            sums.add(j, DIV, -m_i * v_ij.dot(&g_j));
-            if r < K::SUPPORT * h_j {
-                sums.add(j, COUNT, 1.0);
+            // Over the chunk, without branches or look-ups (vectorised):
+            // W, ∂W/∂h and ∂W/∂r / |r_ij| at h_i and at h_j (Kernel::eval,
+            // the same bits).
+            // Slices of one length: the loop's indexing needs no checks.
+            let (r, h_j) = (c.r(), &t.h_j[..n]);
+            let (w_i, dh_i, f_i) = (&mut t.w_i[..n], &mut t.dh_i[..n], &mut t.f_i[..n]);
+            let (w_j, dh_j, f_j) = (&mut t.w_j[..n], &mut t.dh_j[..n], &mut t.f_j[..n]);
+            for k in 0..n {
+                let k_i = kernel.eval_at(r[k], s_i);
+                let k_j = kernel.eval(r[k], h_j[k]);
+                // ∇_i W_ij(h) = r_ij/|r_ij| ∂W/∂r, and r > 0 for two particles.
+                let inv_r = select(r[k] > 0.0, 1.0 / r[k], 0.0);
+                w_i[k] = k_i.w;
+                dh_i[k] = k_i.dw_dh;
+                f_i[k] = k_i.dw_dr * inv_r;
+                w_j[k] = k_j.w;
+                dh_j[k] = k_j.dw_dh;
+                f_j[k] = k_j.dw_dr * inv_r;
             }
-            let c_j = curl_terms(m_i, &v_ij, &g_j);
-            for (c, &v) in c_j.iter().take(curls).enumerate() {
-                sums.add(j, CURL + c, v);
+            for (k, (&j, &r)) in c.j().iter().zip(c.r()).enumerate() {
+                let j = j as usize;
+                let dx = c.separation(k);
+                let (h_j, m_j) = (t.h_j[k], p.m[j]);
+                let v_ij = v_i - p.v[j];
+                rho += m_j * t.w_i[k];
+                drho += m_j * t.dh_i[k];
+                let g_i = dx * t.f_i[k];
+                let g_j = dx * t.f_j[k];
+                div -= m_j * v_ij.dot(&g_i);
+                let c_i = curl_terms(m_j, &v_ij, &g_i);
+                for (c, v) in curl.iter_mut().zip(c_i) {
+                    *c += v;
+                }
+                count += (r < x_support) as u8 as f64;
+                // j's side: v_ji = −v_ij and ∇_j W_ji(h_j) = −g_j, so the
+                // products keep their sign.
+                sums.add(j, RHO, m_i * t.w_j[k]);
+                sums.add(j, DRHO_DH, m_i * t.dh_j[k]);
+                sums.add(j, DIV, -m_i * v_ij.dot(&g_j));
+                if r < K::SUPPORT * h_j {
+                    sums.add(j, COUNT, 1.0);
+                }
+                let c_j = curl_terms(m_i, &v_ij, &g_j);
+                for (c, &v) in c_j.iter().take(curls).enumerate() {
+                    sums.add(j, CURL + c, v);
+                }
             }
         });
         sums.add(i, RHO, rho);
@@ -492,7 +544,7 @@ fn first_pass<K: Kernel<D>, const D: usize>(
         for (c, &v) in curl.iter().take(curls).enumerate() {
             sums.add(i, CURL + c, v);
         }
-        pairs
+        pairs as u64
     });
     sums
 }

@@ -2,8 +2,8 @@
 //! equation, and any extra pair term (artificial viscosity) in one pass.
 
 use crate::{Eos, Formulation, Particles, SphError};
-use hydrokit_grid::{GridCache, Pruned, SimBox};
-use hydrokit_kernel::Kernel;
+use hydrokit_grid::{GridCache, Pruned, SimBox, PAIR_CHUNK};
+use hydrokit_kernel::{select, Kernel};
 use nalgebra::SVector;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
@@ -360,6 +360,24 @@ impl Sums {
     }
 }
 
+/// A block's scratch for the force loop over one [`hydrokit_grid::PairChunk`]: h_j, and
+/// the gradient factors ∂W/∂r / |r_ij| at h_i and at h_j.
+struct ChunkTerms {
+    h_j: [f64; PAIR_CHUNK],
+    f_i: [f64; PAIR_CHUNK],
+    f_j: [f64; PAIR_CHUNK],
+}
+
+impl ChunkTerms {
+    fn new() -> Self {
+        Self {
+            h_j: [0.0; PAIR_CHUNK],
+            f_i: [0.0; PAIR_CHUNK],
+            f_j: [0.0; PAIR_CHUNK],
+        }
+    }
+}
+
 /// The force loop over each pair once, applied to both particles: the
 /// same sums as [`pair_loop`], each pair's terms added to i's running sum
 /// and to j's slots (dv/dt, then the thermal rate, then v_sig). Returns
@@ -379,51 +397,71 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
         .with_min_len(4096)
         .map(|i| q.f[i] * q.p[i] / (q.rho[i] * q.rho[i]))
         .collect();
-    let pairs = grid.par_pairs_once(|cell, rank, i| {
+    let pairs = grid.par_pairs_once_with(ChunkTerms::new, |cell, t, rank, i| {
         let (a_i, s_i, m_i, v_i) = (a[i], kernel.scale(q.h[i]), q.m[i], q.v[i]);
         let mut acc = SVector::<f64, D>::zeros();
         let mut work = 0.0;
         let mut extra_thermal = 0.0;
         let mut v_sig = 0.0_f64;
         let mut count = 0u64;
-        cell.after(rank, |j, dx, r| {
-            count += 1;
-            let grad_i = kernel.grad_w_at(dx, r, s_i);
-            let grad_j = kernel.grad_w(dx, r, q.h[j]);
-            let a_j = a[j];
-            // ∇_j = −∇_i for both kernels: the pressure force is equal
-            // and opposite, weighted by the other particle's mass.
-            let force = grad_i * a_i + grad_j * a_j;
-            acc -= force * q.m[j];
-            let mut acc_j = force * m_i;
-            let v_ij = v_i - q.v[j];
-            let mut thermal_j = 0.0;
-            if ENERGY {
-                work += q.m[j] * v_ij.dot(&grad_i);
-                // du_j/dt: a_j m_i v_ji·∇_j W_ji(h_j) = a_j m_i v_ij·∇_i W_ij(h_j).
-                thermal_j = a_j * m_i * v_ij.dot(&grad_j);
+        cell.after_chunks(rank, |c| {
+            let n = c.len();
+            count += n as u64;
+            for (h_j, &j) in t.h_j.iter_mut().zip(c.j()) {
+                *h_j = q.h[j as usize];
             }
-            let pair = Pair {
-                i,
-                j,
-                dx: *dx,
-                r,
-                v_ij,
-                grad_i,
-                grad_j,
-                particles: q,
-            };
-            let (to_i, to_j) = extra.rates_both(&pair);
-            acc += to_i.dvdt;
-            extra_thermal += to_i.dthermal_dt;
-            v_sig = v_sig.max(to_i.signal);
-            acc_j += to_j.dvdt;
-            thermal_j += to_j.dthermal_dt;
-            for d in 0..D {
-                sums.add(j, d, acc_j[d]);
+            // Over the chunk, without branches or look-ups (vectorised):
+            // ∂W/∂r / r at h_i and h_j, the factors of ∇_i W_ij(h) =
+            // r_ij ∂W/∂r / |r_ij| (Kernel::grad_w, the same bits).
+            let (r, h_j) = (c.r(), &t.h_j[..n]);
+            let (f_i, f_j) = (&mut t.f_i[..n], &mut t.f_j[..n]);
+            for k in 0..n {
+                let apart = r[k] > 0.0;
+                let d_i = kernel.dw_dr_at(r[k], s_i) / r[k];
+                let d_j = kernel.dw_dr_at(r[k], kernel.scale(h_j[k])) / r[k];
+                f_i[k] = select(apart, d_i, 0.0);
+                f_j[k] = select(apart, d_j, 0.0);
             }
-            sums.add(j, th, thermal_j);
-            sums.max(j, vs, to_j.signal);
+            for (k, (&j, &r)) in c.j().iter().zip(c.r()).enumerate() {
+                let j = j as usize;
+                let dx = c.separation(k);
+                let grad_i = dx * t.f_i[k];
+                let grad_j = dx * t.f_j[k];
+                let a_j = a[j];
+                // ∇_j = −∇_i for both kernels: the pressure force is equal
+                // and opposite, weighted by the other particle's mass.
+                let force = grad_i * a_i + grad_j * a_j;
+                acc -= force * q.m[j];
+                let mut acc_j = force * m_i;
+                let v_ij = v_i - q.v[j];
+                let mut thermal_j = 0.0;
+                if ENERGY {
+                    work += q.m[j] * v_ij.dot(&grad_i);
+                    // du_j/dt: a_j m_i v_ji·∇_j W_ji(h_j) = a_j m_i v_ij·∇_i W_ij(h_j).
+                    thermal_j = a_j * m_i * v_ij.dot(&grad_j);
+                }
+                let pair = Pair {
+                    i,
+                    j,
+                    dx,
+                    r,
+                    v_ij,
+                    grad_i,
+                    grad_j,
+                    particles: q,
+                };
+                let (to_i, to_j) = extra.rates_both(&pair);
+                acc += to_i.dvdt;
+                extra_thermal += to_i.dthermal_dt;
+                v_sig = v_sig.max(to_i.signal);
+                acc_j += to_j.dvdt;
+                thermal_j += to_j.dthermal_dt;
+                for d in 0..D {
+                    sums.add(j, d, acc_j[d]);
+                }
+                sums.add(j, th, thermal_j);
+                sums.max(j, vs, to_j.signal);
+            }
         });
         for d in 0..D {
             sums.add(i, d, acc[d]);
