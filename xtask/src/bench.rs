@@ -49,6 +49,10 @@ const PROBLEMS: [Problem; 3] = [
 /// The name `--only` picks the whole-step benchmark by ([`crate::step`]).
 const STEP: &str = "step";
 
+/// The name `--only` picks the whole mesh-step benchmark by
+/// ([`crate::mesh_step`]).
+const MESH_STEP: &str = "mesh-step";
+
 /// Options of `cargo xtask bench`.
 #[derive(Debug, Default)]
 pub struct Options {
@@ -67,10 +71,10 @@ impl Options {
                 "--only" => {
                     let d = it
                         .next()
-                        .ok_or("--only needs sod, sedov, sedov-3d or step")?;
-                    if d != STEP && !PROBLEMS.iter().any(|p| p.0 == d) {
+                        .ok_or("--only needs sod, sedov, sedov-3d, step or mesh-step")?;
+                    if d != STEP && d != MESH_STEP && !PROBLEMS.iter().any(|p| p.0 == d) {
                         return Err(format!(
-                            "--only {d}: no such benchmark (sod, sedov, sedov-3d or step)"
+                            "--only {d}: no such benchmark (sod, sedov, sedov-3d, step or mesh-step)"
                         ));
                     }
                     o.only = Some(d.clone());
@@ -391,6 +395,15 @@ pub fn main(opts: &Options) -> ExitCode {
             }
         }
     }
+    if opts.only.as_deref().is_none_or(|o| o == MESH_STEP) {
+        match crate::mesh_step::run(opts.quick) {
+            Ok(s) => report.push_str(&s),
+            Err(e) => {
+                eprintln!("error: mesh-step: {e}");
+                return ExitCode::FAILURE;
+            }
+        }
+    }
     println!(
         "threads: {}\n{report}",
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -430,6 +443,8 @@ mod tests {
         assert!(Options::parse(&["--only".into(), "sedov3d".into()]).is_err());
         let o = Options::parse(&["--only".into(), "step".into()]).unwrap();
         assert_eq!(o.only.as_deref(), Some("step"));
+        let o = Options::parse(&["--only".into(), "mesh-step".into()]).unwrap();
+        assert_eq!(o.only.as_deref(), Some("mesh-step"));
         assert!(Options::parse(&["--x".into()]).is_err());
     }
 }

@@ -7,6 +7,7 @@
 #![forbid(unsafe_code)]
 
 mod bench;
+mod mesh_step;
 mod step;
 mod verify;
 
@@ -22,12 +23,15 @@ usage: cargo xtask verify [--quick] [--case NAME]... [--list] [--tolerances]
 
 Writes the table to stdout and target/verify/report.md with SVG plots.
 
-usage: cargo xtask bench [--quick] [--only sod|sedov|sedov-3d|step]
+usage: cargo xtask bench [--quick] [--only sod|sedov|sedov-3d|step|mesh-step]
 
   work-precision diagrams (wall time against L1 error) of Sod and the 2-D
   and 3-D Sedov blasts; CSV and SVG in target/bench/, the cheapest methods
   on stdout; `step`: the whole SPH step on the 64^3 and 100^3 uniform box,
-  particle updates per second per core at 1 and 2 threads";
+  particle updates per second per core at 1 and 2 threads; `mesh-step`:
+  the whole Euler step (PLM-MC, HLLC, van Leer) on 1-D Sod (1024 and 1e5
+  cells), the 2-D (512^2) and 3-D (128^3) Sedov blasts, zone-cycles per
+  second at 1 and 2 threads";
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
