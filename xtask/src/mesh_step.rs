@@ -11,7 +11,6 @@
 //! of the saved state's arrays); the benchmark fails if they do not.
 
 use std::fmt::Write as _;
-use std::time::Instant;
 
 use hydrokit::sim::Simulation;
 
@@ -100,16 +99,7 @@ fn measure(case: usize, quick: bool, threads: usize) -> Result<Row, String> {
         sets.push("output.plot=false".into());
         let scene = crate::verify::scene(c.scene, &sets)?;
         let mut sim = hydrokit::run::build(&scene).map_err(|e| e.to_string())?;
-        let step = |sim: &mut Box<dyn Simulation>| -> Result<f64, String> {
-            let start = Instant::now();
-            let dt = sim.dt().map_err(|e| e.to_string())?;
-            sim.step(dt).map_err(|e| e.to_string())?;
-            Ok(start.elapsed().as_secs_f64())
-        };
-        step(&mut sim)?;
-        let times = (0..steps)
-            .map(|_| step(&mut sim))
-            .collect::<Result<Vec<f64>, String>>()?;
+        let times = crate::step::timed_steps(sim.as_mut(), steps, true)?;
         Ok(Row {
             case,
             threads,

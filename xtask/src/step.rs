@@ -50,6 +50,25 @@ fn neighbours(sim: &dyn Simulation, support: f64) -> Result<f64, String> {
     Ok(counts.iter().map(|&c| c as f64).sum::<f64>() / pos.len() as f64)
 }
 
+/// One untimed warm-up step, then the wall time of each of `steps` steps:
+/// of [`Simulation::step`] alone, or with `with_dt` of
+/// [`Simulation::dt`] and the step together.
+pub fn timed_steps(
+    sim: &mut dyn Simulation,
+    steps: usize,
+    with_dt: bool,
+) -> Result<Vec<f64>, String> {
+    let mut step = || -> Result<f64, String> {
+        let start = Instant::now();
+        let dt = sim.dt().map_err(|e| e.to_string())?;
+        let start = if with_dt { start } else { Instant::now() };
+        sim.step(dt).map_err(|e| e.to_string())?;
+        Ok(start.elapsed().as_secs_f64())
+    };
+    step()?;
+    (0..steps).map(|_| step()).collect()
+}
+
 /// Times `steps` steps of the uniform box of `side`³ particles on a pool of
 /// `threads` threads, after building it and one warm-up step.
 fn measure(side: usize, threads: usize, steps: usize, report: &mut String) -> Result<Row, String> {
@@ -66,16 +85,7 @@ fn measure(side: usize, threads: usize, steps: usize, report: &mut String) -> Re
             ],
         )?;
         let mut sim = hydrokit::run::build(&scene).map_err(|e| e.to_string())?;
-        let step = |sim: &mut Box<dyn Simulation>| -> Result<f64, String> {
-            let dt = sim.dt().map_err(|e| e.to_string())?;
-            let start = Instant::now();
-            sim.step(dt).map_err(|e| e.to_string())?;
-            Ok(start.elapsed().as_secs_f64())
-        };
-        step(&mut sim)?;
-        let times = (0..steps)
-            .map(|_| step(&mut sim))
-            .collect::<Result<Vec<f64>, String>>()?;
+        let times = timed_steps(sim.as_mut(), steps, false)?;
         if threads == 1 {
             let kernel = scene.physics.kernel.unwrap_or(KernelKind::M4);
             let eta = scene.physics.eta.unwrap_or(kernel.default_eta());
