@@ -151,6 +151,35 @@ pub struct EulerState<const D: usize> {
     u: Vec<f64>,
 }
 
+/// Interior cells along x per parallel task of the scans over the
+/// interior ([`Euler::dt`], the search for the first non-physical cell).
+const SCAN_SEGMENT: usize = 4096;
+
+/// The parallel tasks of a scan over the interior: every interior row
+/// along x, cut into segments of [`SCAN_SEGMENT`] cells.
+fn interior_segments<const D: usize>(geom: &Geom<D>) -> usize {
+    let rows: usize = geom.n[1..].iter().product();
+    rows * geom.n[0].div_ceil(SCAN_SEGMENT)
+}
+
+/// The storage offsets (cells, not values) of task `task` of
+/// [`interior_segments`], in increasing order.
+fn interior_segment<const D: usize>(geom: &Geom<D>, task: usize) -> std::ops::Range<usize> {
+    let segments = geom.n[0].div_ceil(SCAN_SEGMENT);
+    let (row, seg) = (task / segments, task % segments);
+    let mut c = geom.g * geom.strides[0];
+    let mut rest = row;
+    for d in 1..D {
+        c += (rest % geom.n[d] + geom.g) * geom.strides[d];
+        rest /= geom.n[d];
+    }
+    let (lo, hi) = (
+        seg * SCAN_SEGMENT,
+        ((seg + 1) * SCAN_SEGMENT).min(geom.n[0]),
+    );
+    c + lo..c + hi
+}
+
 const fn nv(d: usize) -> usize {
     d + 2
 }
@@ -567,14 +596,32 @@ impl<const D: usize> Euler<D> {
                 reason: "must be finite and > 0",
             });
         }
-        let dx = self.mesh.dx();
-        let mut rate: f64 = 0.0;
-        for k in 0..self.mesh.cells() {
-            let w = state.primitive(self.mesh.unflatten(k));
-            let c = (self.gamma * w.p / w.rho).sqrt();
-            let r: f64 = (0..D).map(|d| (w.v[d].abs() + c) / dx[d]).sum();
-            rate = rate.max(r);
+        if state.mesh != self.mesh {
+            return Err(MeshError::MeshMismatch {
+                got: format!("{:?}", state.mesh.n()),
+                expected: format!("{:?}", self.mesh.n()),
+            });
         }
+        let dx = self.mesh.dx();
+        let (gamma, geom, nvar) = (self.gamma, &state.geom, nv(D));
+        // Parallel over segments of interior rows: the maxima combine to
+        // the same bits in any order (a maximum is exact).
+        let rate = (0..interior_segments(geom))
+            .into_par_iter()
+            .map(|task| {
+                let cells = interior_segment(geom, task);
+                state.u[cells.start * nvar..cells.end * nvar]
+                    .chunks_exact(nvar)
+                    .map(|u| {
+                        let mut v = [0.0; NV_MAX];
+                        v[..nvar].copy_from_slice(u);
+                        let w = cons_to_prim::<D>(&v, gamma);
+                        let c = (gamma * w[D + 1] / w[0]).sqrt();
+                        (0..D).map(|d| (w[1 + d].abs() + c) / dx[d]).sum::<f64>()
+                    })
+                    .fold(0.0_f64, f64::max)
+            })
+            .reduce(|| 0.0, f64::max);
         hydrokit_time::criteria::mesh_cfl(cfl, 1.0, rate).map_err(|e| MeshError::Parameter {
             name: e.name,
             value: e.value,
@@ -1003,27 +1050,24 @@ fn update<const D: usize>(
     })
 }
 
-/// The first interior cell with a non-physical state.
+/// The first interior cell with a non-physical state (smallest storage
+/// offset, which is the first in x-fastest order). Parallel over segments
+/// of interior rows; the smallest offset found is the same on any number
+/// of threads.
 fn first_bad<const D: usize>(
     geom: &Geom<D>,
     gamma: f64,
     u: &[f64],
 ) -> Option<(usize, &'static str, f64)> {
     let nvar = nv(D);
-    let mut idx = [0usize; D];
-    let cells: usize = geom.n.iter().product();
-    for flat in 0..cells {
-        let mut rest = flat;
-        for d in 0..D {
-            idx[d] = rest % geom.n[d];
-            rest /= geom.n[d];
-        }
-        let c: usize = (0..D).map(|d| (idx[d] + geom.g) * geom.strides[d]).sum();
-        if let Some((q, v)) = unphysical::<D>(&u[c * nvar..(c + 1) * nvar], gamma) {
-            return Some((c, q, v));
-        }
-    }
-    None
+    (0..interior_segments(geom))
+        .into_par_iter()
+        .filter_map(|task| {
+            interior_segment(geom, task).find_map(|o| {
+                unphysical::<D>(&u[o * nvar..(o + 1) * nvar], gamma).map(|(q, v)| (o, q, v))
+            })
+        })
+        .min_by_key(|&(o, _, _)| o)
 }
 
 /// The positivity fallback for one cell: first-order HLLE fluxes of the
