@@ -232,11 +232,19 @@ pub trait Kernel<const D: usize>: Copy + Default + Send + Sync + std::fmt::Debug
         self.grad_w_at(dx, r, self.scale(h))
     }
 
+    /// The factor of ∇_i W_ij = r_ij (∂W/∂r)/|r_ij|: (∂W/∂r)/r, and 0 at
+    /// r = 0, with h given by its [`Scale`]. Branch-free (a select), so a
+    /// loop over a chunk of pairs that calls it vectorises.
+    #[inline(always)]
+    fn grad_factor_at(&self, r: f64, s: Scale) -> f64 {
+        select(r > 0.0, self.dw_dr_at(r, s) / r, 0.0)
+    }
+
     /// [`Kernel::grad_w`] with h given by its [`Scale`].
     #[inline(always)]
     fn grad_w_at(&self, dx: &SVector<f64, D>, r: f64, s: Scale) -> SVector<f64, D> {
         if r > 0.0 {
-            dx * (self.dw_dr_at(r, s) / r)
+            dx * self.grad_factor_at(r, s)
         } else {
             SVector::zeros()
         }

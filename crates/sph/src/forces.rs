@@ -3,7 +3,7 @@
 
 use crate::{Eos, Formulation, Particles, SphError};
 use hydrokit_grid::{GridCache, Pruned, SimBox, PAIR_CHUNK};
-use hydrokit_kernel::{select, Kernel};
+use hydrokit_kernel::Kernel;
 use nalgebra::SVector;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
@@ -416,11 +416,8 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool>(
             let (r, h_j) = (c.r(), &t.h_j[..n]);
             let (f_i, f_j) = (&mut t.f_i[..n], &mut t.f_j[..n]);
             for k in 0..n {
-                let apart = r[k] > 0.0;
-                let d_i = kernel.dw_dr_at(r[k], s_i) / r[k];
-                let d_j = kernel.dw_dr_at(r[k], kernel.scale(h_j[k])) / r[k];
-                f_i[k] = select(apart, d_i, 0.0);
-                f_j[k] = select(apart, d_j, 0.0);
+                f_i[k] = kernel.grad_factor_at(r[k], s_i);
+                f_j[k] = kernel.grad_factor_at(r[k], kernel.scale(h_j[k]));
             }
             for (k, (&j, &r)) in c.j().iter().zip(c.r()).enumerate() {
                 let j = j as usize;
