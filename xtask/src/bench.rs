@@ -46,12 +46,15 @@ const PROBLEMS: [Problem; 3] = [
     ),
 ];
 
-/// The name `--only` picks the whole-step benchmark by ([`crate::step`]).
-const STEP: &str = "step";
+/// A whole-step benchmark: `run(quick)` returns its table.
+type WholeStep = fn(bool) -> Result<String, String>;
 
-/// The name `--only` picks the whole mesh-step benchmark by
-/// ([`crate::mesh_step`]).
-const MESH_STEP: &str = "mesh-step";
+/// The whole-step benchmarks and the names `--only` picks them by: the SPH
+/// step ([`crate::step`]) and the Euler mesh step ([`crate::mesh_step`]).
+const WHOLE_STEPS: [(&str, WholeStep); 2] = [
+    ("step", crate::step::run),
+    ("mesh-step", crate::mesh_step::run),
+];
 
 /// Options of `cargo xtask bench`.
 #[derive(Debug, Default)]
@@ -72,7 +75,7 @@ impl Options {
                     let d = it
                         .next()
                         .ok_or("--only needs sod, sedov, sedov-3d, step or mesh-step")?;
-                    if d != STEP && d != MESH_STEP && !PROBLEMS.iter().any(|p| p.0 == d) {
+                    if !WHOLE_STEPS.iter().any(|w| w.0 == d) && !PROBLEMS.iter().any(|p| p.0 == d) {
                         return Err(format!(
                             "--only {d}: no such benchmark (sod, sedov, sedov-3d, step or mesh-step)"
                         ));
@@ -386,21 +389,14 @@ pub fn main(opts: &Options) -> ExitCode {
             }
         }
     }
-    if opts.only.as_deref().is_none_or(|o| o == STEP) {
-        match crate::step::run(opts.quick) {
-            Ok(s) => report.push_str(&s),
-            Err(e) => {
-                eprintln!("error: step: {e}");
-                return ExitCode::FAILURE;
-            }
-        }
-    }
-    if opts.only.as_deref().is_none_or(|o| o == MESH_STEP) {
-        match crate::mesh_step::run(opts.quick) {
-            Ok(s) => report.push_str(&s),
-            Err(e) => {
-                eprintln!("error: mesh-step: {e}");
-                return ExitCode::FAILURE;
+    for (name, run) in WHOLE_STEPS {
+        if opts.only.as_deref().is_none_or(|o| o == name) {
+            match run(opts.quick) {
+                Ok(s) => report.push_str(&s),
+                Err(e) => {
+                    eprintln!("error: {name}: {e}");
+                    return ExitCode::FAILURE;
+                }
             }
         }
     }
