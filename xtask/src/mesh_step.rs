@@ -26,28 +26,28 @@ struct Case {
 
 const CASES: &[Case] = &[
     Case {
-        label: "1-D Sod, 1024 cells",
+        label: "1-D Sod",
         scene: "sod-mesh",
         sets: &["initial.resolution=1024"],
         quick_sets: &["initial.resolution=1024"],
         steps: (1000, 50),
     },
     Case {
-        label: "1-D Sod, 1e5 cells",
+        label: "1-D Sod",
         scene: "sod-mesh",
         sets: &["initial.resolution=100000"],
         quick_sets: &["initial.resolution=10000"],
         steps: (40, 10),
     },
     Case {
-        label: "2-D Sedov blast, 512^2",
+        label: "2-D Sedov blast",
         scene: "sedov-mesh",
         sets: &["initial.resolution=512"],
         quick_sets: &["initial.resolution=128"],
         steps: (100, 10),
     },
     Case {
-        label: "3-D Sedov blast, 128^3",
+        label: "3-D Sedov blast",
         scene: "sedov-mesh",
         sets: &["dimension=3", "initial.resolution=128"],
         quick_sets: &["dimension=3", "initial.resolution=32"],
@@ -126,9 +126,9 @@ pub fn run(quick: bool) -> Result<String, String> {
             if let Some(one) = rows.iter().find(|r| r.case == case && r.threads == 1) {
                 if one.fingerprint != row.fingerprint {
                     return Err(format!(
-                        "{}: the state after {} steps differs between 1 and {threads} threads \
+                        "{} ({} cells): the state after {} steps differs between 1 and {threads} threads \
                          (fingerprints {:016x} and {:016x})",
-                        c.label, row.steps, one.fingerprint, row.fingerprint
+                        c.label, row.cells, row.steps, one.fingerprint, row.fingerprint
                     ));
                 }
             }
