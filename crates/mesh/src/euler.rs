@@ -13,22 +13,32 @@
 //! Stone & Gardiner 2009 "VL2") or a Runge–Kutta method of lines through
 //! hydrokit-time.
 //!
-//! Storage is cell-major: the D + 2 conserved values of a cell are
-//! contiguous, so a face flux reads its two cells from two short runs.
+//! The state is stored cell-major: the D + 2 conserved values of a cell are
+//! contiguous (the checkpoint layout). The sweeps work on row-interleaved
+//! copies of the primitive variables and fluxes, pencil by pencil
+//! (`pencil.rs`), and fuse the positivity check and the CFL rate into the
+//! update, so a step makes no separate pass for either.
 
 use hydrokit_exact::riemann::{godunov_flux, Primitive as Prim1};
 use hydrokit_time::{System, TimeError};
+use std::collections::BTreeSet;
+
 use rayon::prelude::*;
 
 use crate::advection::{MolIntegrator, Steppers};
-use crate::limiter::Limiter;
+use crate::limiter::{Limiter, McSlope, MinmodSlope, SuperbeeSlope, VanLeerSlope};
 use crate::mesh::{Boundary, Mesh};
+use crate::pencil::{
+    combine, face_task, fill_ghosts_rows, gather, primitive_task, run_tasks, scatter, update_task,
+    ChunkSolver, ConstantRecon, Lanes, LinearRecon, Recon, Rows, Settle, Settled, CH,
+};
 use crate::stencil::Geom;
 use crate::MeshError;
 
 /// Largest number of conserved variables (3-D: ρ, ρv_x, ρv_y, ρv_z, E).
-const NV_MAX: usize = 5;
-type Vars = [f64; NV_MAX];
+pub(crate) const NV_MAX: usize = 5;
+/// The variables of one cell or face (the first D + 2 used).
+pub(crate) type Vars = [f64; NV_MAX];
 
 /// The approximate or exact Riemann solver at cell faces.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -143,12 +153,34 @@ pub struct Totals<const D: usize> {
 
 /// The conserved state on a mesh, with ghost layers; D + 2 values per
 /// cell (ρ, ρv, E), cell-major, x fastest.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct EulerState<const D: usize> {
     mesh: Mesh<D>,
     geom: Geom<D>,
     gamma: f64,
     u: Vec<f64>,
+    /// Which values `u` holds: a new number whenever they change, so a
+    /// solver can reuse what it derived from them (the primitives and the
+    /// CFL rate its last step computed) while the number is unchanged.
+    stamp: u64,
+}
+
+/// Two states are equal when their meshes, γ and values are (the stamps
+/// only tell a solver whether its caches still hold).
+impl<const D: usize> PartialEq for EulerState<D> {
+    fn eq(&self, other: &Self) -> bool {
+        self.mesh == other.mesh
+            && self.geom == other.geom
+            && self.gamma == other.gamma
+            && self.u == other.u
+    }
+}
+
+/// A number no state has held before (see [`EulerState`]'s stamp).
+fn fresh_stamp() -> u64 {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static NEXT: AtomicU64 = AtomicU64::new(1);
+    NEXT.fetch_add(1, Ordering::Relaxed)
 }
 
 /// Interior cells along x per parallel task of the scans over the
@@ -214,6 +246,7 @@ impl<const D: usize> EulerState<D> {
             geom,
             gamma,
             u: vec![0.0; total * nv(D)],
+            stamp: fresh_stamp(),
         };
         for flat in 0..mesh.cells() {
             let idx = mesh.unflatten(flat);
@@ -309,6 +342,7 @@ impl<const D: usize> EulerState<D> {
             });
         }
         self.u.copy_from_slice(data);
+        self.stamp = fresh_stamp();
         Ok(())
     }
 
@@ -332,7 +366,7 @@ impl<const D: usize> EulerState<D> {
 
 /// Conserved from primitive: (ρ, ρv, P/(γ−1) + ½ρ|v|²).
 #[inline(always)]
-fn prim_to_cons<const D: usize>(w: &Vars, gamma: f64) -> Vars {
+pub(crate) fn prim_to_cons<const D: usize>(w: &Vars, gamma: f64) -> Vars {
     let mut u = [0.0; NV_MAX];
     let rho = w[0];
     u[0] = rho;
@@ -347,7 +381,7 @@ fn prim_to_cons<const D: usize>(w: &Vars, gamma: f64) -> Vars {
 
 /// Primitive from conserved: P = (γ−1)(E − ½|ρv|²/ρ).
 #[inline(always)]
-fn cons_to_prim<const D: usize>(u: &Vars, gamma: f64) -> Vars {
+pub(crate) fn cons_to_prim<const D: usize>(u: &Vars, gamma: f64) -> Vars {
     let mut w = [0.0; NV_MAX];
     let rho = u[0];
     w[0] = rho;
@@ -360,16 +394,40 @@ fn cons_to_prim<const D: usize>(u: &Vars, gamma: f64) -> Vars {
     w
 }
 
-/// The physical flux F_d(W) along axis `d` (Toro eq. 3.4 rotated).
+/// The signal rate Σ_d (|v_d| + c)/Δx_d of a primitive state, c = √(γP/ρ):
+/// the inverse of the cell's CFL timestep for the unsplit update
+/// (hydrokit-time's mesh criterion summed over axes).
 #[inline(always)]
-fn physical_flux<const D: usize>(w: &Vars, u: &Vars, d: usize) -> Vars {
-    let vn = w[1 + d];
+pub(crate) fn signal_rate<const D: usize>(w: &Vars, gamma: f64, dx: &[f64; D]) -> f64 {
+    let c = (gamma * w[D + 1] / w[0]).sqrt();
+    (0..D).map(|d| (w[1 + d].abs() + c) / dx[d]).sum::<f64>()
+}
+
+/// `a` if `c`, else `b`, as a select of bits: the compiler keeps it a
+/// compare and bitwise operations (or a blend) and does not turn it back
+/// into a branch, so the flux loops vectorise.
+#[inline(always)]
+fn pick(c: bool, a: f64, b: f64) -> f64 {
+    let mask = (c as u64).wrapping_neg();
+    f64::from_bits((a.to_bits() & mask) | (b.to_bits() & !mask))
+}
+
+/// [`pick`] for every variable.
+#[inline(always)]
+fn pick_vars(c: bool, a: &Vars, b: &Vars) -> Vars {
+    std::array::from_fn(|k| pick(c, a[k], b[k]))
+}
+
+/// The physical flux F_A(W) along axis `A` (Toro eq. 3.4 rotated).
+#[inline(always)]
+fn physical_flux<const D: usize, const A: usize>(w: &Vars, u: &Vars) -> Vars {
+    let vn = w[1 + A];
     let p = w[D + 1];
     let mut f = [0.0; NV_MAX];
     for k in 0..nv(D) {
         f[k] = u[k] * vn;
     }
-    f[1 + d] += p;
+    f[1 + A] += p;
     f[D + 1] += p * vn;
     f
 }
@@ -377,12 +435,11 @@ fn physical_flux<const D: usize>(w: &Vars, u: &Vars, d: usize) -> Vars {
 /// Einfeldt's (1988) wave-speed bounds from the Roe averages:
 /// S_L = min(u_L − c_L, ũ − c̃), S_R = max(u_R + c_R, ũ + c̃).
 #[inline(always)]
-fn einfeldt<const D: usize>(
+fn einfeldt<const D: usize, const A: usize>(
     wl: &Vars,
     ul: &Vars,
     wr: &Vars,
     ur: &Vars,
-    d: usize,
     gamma: f64,
 ) -> (f64, f64) {
     let (rl, rr) = (wl[0], wr[0]);
@@ -396,102 +453,164 @@ fn einfeldt<const D: usize>(
         let ve = (sl * wl[e] + sr * wr[e]) * inv;
         q2 += ve * ve;
     }
-    let un = (sl * wl[1 + d] + sr * wr[1 + d]) * inv;
+    let un = (sl * wl[1 + A] + sr * wr[1 + A]) * inv;
     let hl = (ul[D + 1] + pl) / rl;
     let hr = (ur[D + 1] + pr) / rr;
     let h = (sl * hl + sr * hr) * inv;
     let c = ((gamma - 1.0) * (h - 0.5 * q2)).max(0.0).sqrt();
-    ((wl[1 + d] - cl).min(un - c), (wr[1 + d] + cr).max(un + c))
+    ((wl[1 + A] - cl).min(un - c), (wr[1 + A] + cr).max(un + c))
 }
 
-/// The face flux between primitive states `wl` | `wr` along axis `d`.
+/// The HLLE flux (Harten, Lax & van Leer 1983; Einfeldt 1988) along axis
+/// `A`: F_L if S_L ≥ 0, F_R if S_R ≤ 0, else
+/// (S_R F_L − S_L F_R + S_L S_R (U_R − U_L))/(S_R − S_L) (Toro eq. 10.21).
+/// Every case is computed and one selected, without branches.
 #[inline(always)]
-fn riemann_flux<const D: usize>(
-    solver: RiemannSolver,
-    wl: &Vars,
-    wr: &Vars,
-    d: usize,
-    gamma: f64,
-) -> Result<Vars, String> {
+fn hlle<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
     let ul = prim_to_cons::<D>(wl, gamma);
     let ur = prim_to_cons::<D>(wr, gamma);
-    match solver {
-        RiemannSolver::Hlle => {
-            let (s_l, s_r) = einfeldt::<D>(wl, &ul, wr, &ur, d, gamma);
-            if s_l >= 0.0 {
-                return Ok(physical_flux::<D>(wl, &ul, d));
-            }
-            if s_r <= 0.0 {
-                return Ok(physical_flux::<D>(wr, &ur, d));
-            }
-            let fl = physical_flux::<D>(wl, &ul, d);
-            let fr = physical_flux::<D>(wr, &ur, d);
-            let inv = 1.0 / (s_r - s_l);
-            let mut f = [0.0; NV_MAX];
-            for k in 0..nv(D) {
-                f[k] = (s_r * fl[k] - s_l * fr[k] + s_l * s_r * (ur[k] - ul[k])) * inv;
-            }
-            Ok(f)
+    let (s_l, s_r) = einfeldt::<D, A>(wl, &ul, wr, &ur, gamma);
+    let fl = physical_flux::<D, A>(wl, &ul);
+    let fr = physical_flux::<D, A>(wr, &ur);
+    let inv = 1.0 / (s_r - s_l);
+    let mut f = [0.0; NV_MAX];
+    for k in 0..nv(D) {
+        let hll = (s_r * fl[k] - s_l * fr[k] + s_l * s_r * (ur[k] - ul[k])) * inv;
+        f[k] = pick(s_l >= 0.0, fl[k], pick(s_r <= 0.0, fr[k], hll));
+    }
+    f
+}
+
+/// The HLLC flux (Toro, Spruce & Speares 1994; Toro 2009 §10.4) along axis
+/// `A` with Einfeldt's bounds: F_L if S_L ≥ 0, F_R if S_R ≤ 0, else the
+/// star flux F_K + S_K (U*_K − U_K) of the side K of the contact S*. The
+/// side is selected first (K = L when S_L ≥ 0, or S_R > 0 and S* ≥ 0),
+/// then its flux and star state computed once, without branches.
+#[inline(always)]
+fn hllc<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
+    let ul = prim_to_cons::<D>(wl, gamma);
+    let ur = prim_to_cons::<D>(wr, gamma);
+    let (s_l, s_r) = einfeldt::<D, A>(wl, &ul, wr, &ur, gamma);
+    let (rl, rr) = (wl[0], wr[0]);
+    let (vl, vr) = (wl[1 + A], wr[1 + A]);
+    let (pl, pr) = (wl[D + 1], wr[D + 1]);
+    // Contact speed, Toro eq. 10.37.
+    let s_star = (pr - pl + rl * vl * (s_l - vl) - rr * vr * (s_r - vr))
+        / (rl * (s_l - vl) - rr * (s_r - vr));
+    let left = (s_l >= 0.0) | (!(s_r <= 0.0) & (s_star >= 0.0));
+    let w = pick_vars(left, wl, wr);
+    let u = pick_vars(left, &ul, &ur);
+    let s = pick(left, s_l, s_r);
+    let f = physical_flux::<D, A>(&w, &u);
+    // Star state of side K, Toro eq. 10.39.
+    let (r, vn, p) = (w[0], w[1 + A], w[D + 1]);
+    let rs = r * (s - vn) / (s - s_star);
+    let mut us = [0.0; NV_MAX];
+    us[0] = rs;
+    for e in 1..=D {
+        us[e] = rs * w[e];
+    }
+    us[1 + A] = rs * s_star;
+    us[D + 1] = rs * (u[D + 1] / r + (s_star - vn) * (s_star + p / (r * (s - vn))));
+    let outside = (s_l >= 0.0) | (s_r <= 0.0);
+    let mut out = [0.0; NV_MAX];
+    for k in 0..nv(D) {
+        out[k] = pick(outside, f[k], f[k] + s * (us[k] - u[k]));
+    }
+    out
+}
+
+/// The exact solver's flux along axis `d` (Godunov 1959, hydrokit-exact):
+/// normal mass, momentum and energy fluxes, with the transverse velocities
+/// carried by the mass flux from the upwind side of the contact.
+fn exact_flux<const D: usize>(wl: &Vars, wr: &Vars, d: usize, gamma: f64) -> Result<Vars, String> {
+    let l = Prim1::new(wl[0], wl[1 + d], wl[D + 1]);
+    let r = Prim1::new(wr[0], wr[1 + d], wr[D + 1]);
+    let f1 = godunov_flux(l, r, gamma).map_err(|e| e.to_string())?;
+    let mut f = [0.0; NV_MAX];
+    f[0] = f1.mass;
+    f[1 + d] = f1.momentum;
+    f[D + 1] = f1.energy;
+    let w = if f1.mass >= 0.0 { wl } else { wr };
+    for e in 1..=D {
+        if e != 1 + d {
+            f[e] = f1.mass * w[e];
+            f[D + 1] += 0.5 * f1.mass * w[e] * w[e];
         }
-        RiemannSolver::Hllc => {
-            let (s_l, s_r) = einfeldt::<D>(wl, &ul, wr, &ur, d, gamma);
-            if s_l >= 0.0 {
-                return Ok(physical_flux::<D>(wl, &ul, d));
-            }
-            if s_r <= 0.0 {
-                return Ok(physical_flux::<D>(wr, &ur, d));
-            }
-            let (rl, rr) = (wl[0], wr[0]);
-            let (vl, vr) = (wl[1 + d], wr[1 + d]);
-            let (pl, pr) = (wl[D + 1], wr[D + 1]);
-            // Contact speed, Toro eq. 10.37.
-            let s_star = (pr - pl + rl * vl * (s_l - vl) - rr * vr * (s_r - vr))
-                / (rl * (s_l - vl) - rr * (s_r - vr));
-            // Star state of side K, Toro eq. 10.39.
-            let star = |w: &Vars, u: &Vars, s: f64| -> Vars {
-                let (r, vn, p) = (w[0], w[1 + d], w[D + 1]);
-                let rs = r * (s - vn) / (s - s_star);
-                let mut us = [0.0; NV_MAX];
-                us[0] = rs;
-                for e in 1..=D {
-                    us[e] = rs * w[e];
-                }
-                us[1 + d] = rs * s_star;
-                us[D + 1] = rs * (u[D + 1] / r + (s_star - vn) * (s_star + p / (r * (s - vn))));
-                us
-            };
-            let (w, u, s) = if s_star >= 0.0 {
-                (wl, &ul, s_l)
-            } else {
-                (wr, &ur, s_r)
-            };
-            let f = physical_flux::<D>(w, u, d);
-            let us = star(w, u, s);
-            let mut out = [0.0; NV_MAX];
-            for k in 0..nv(D) {
-                out[k] = f[k] + s * (us[k] - u[k]);
-            }
-            Ok(out)
-        }
-        RiemannSolver::Exact => {
-            let l = Prim1::new(wl[0], wl[1 + d], wl[D + 1]);
-            let r = Prim1::new(wr[0], wr[1 + d], wr[D + 1]);
-            let f1 = godunov_flux(l, r, gamma).map_err(|e| e.to_string())?;
-            let mut f = [0.0; NV_MAX];
-            f[0] = f1.mass;
-            f[1 + d] = f1.momentum;
-            f[D + 1] = f1.energy;
-            // Transverse velocities are carried by the mass flux from the
-            // upwind side of the contact.
-            let w = if f1.mass >= 0.0 { wl } else { wr };
-            for e in 1..=D {
-                if e != 1 + d {
-                    f[e] = f1.mass * w[e];
-                    f[D + 1] += 0.5 * f1.mass * w[e] * w[e];
-                }
-            }
-            Ok(f)
-        }
+    }
+    Ok(f)
+}
+
+/// The HLLE flux along axis `d`, one face at a time (the positivity
+/// fallback's repairs).
+fn hlle_flux<const D: usize>(wl: &Vars, wr: &Vars, d: usize, gamma: f64) -> Vars {
+    match d {
+        0 => hlle::<D, 0>(wl, wr, gamma),
+        1 => hlle::<D, 1>(wl, wr, gamma),
+        _ => hlle::<D, 2>(wl, wr, gamma),
+    }
+}
+
+/// HLLC over a chunk of faces along axis `A`: a loop without branches or
+/// bounds checks, which the compiler vectorises.
+fn hllc_chunk<const D: usize, const A: usize>(
+    l: &Lanes,
+    r: &Lanes,
+    n: usize,
+    gamma: f64,
+    out: &mut Lanes,
+) -> Result<(), (usize, String)> {
+    for i in 0..n.min(CH) {
+        let f = hllc::<D, A>(&gather::<D>(l, i), &gather::<D>(r, i), gamma);
+        scatter::<D>(out, i, &f);
+    }
+    Ok(())
+}
+
+/// HLLE over a chunk of faces along axis `A` (as [`hllc_chunk`]).
+fn hlle_chunk<const D: usize, const A: usize>(
+    l: &Lanes,
+    r: &Lanes,
+    n: usize,
+    gamma: f64,
+    out: &mut Lanes,
+) -> Result<(), (usize, String)> {
+    for i in 0..n.min(CH) {
+        let f = hlle::<D, A>(&gather::<D>(l, i), &gather::<D>(r, i), gamma);
+        scatter::<D>(out, i, &f);
+    }
+    Ok(())
+}
+
+/// The exact solver over a chunk of faces along axis `A`, face by face (it
+/// iterates, and can fail).
+fn exact_chunk<const D: usize, const A: usize>(
+    l: &Lanes,
+    r: &Lanes,
+    n: usize,
+    gamma: f64,
+    out: &mut Lanes,
+) -> Result<(), (usize, String)> {
+    for i in 0..n.min(CH) {
+        let f = exact_flux::<D>(&gather::<D>(l, i), &gather::<D>(r, i), A, gamma)
+            .map_err(|m| (i, m))?;
+        scatter::<D>(out, i, &f);
+    }
+    Ok(())
+}
+
+/// The chunk solver of `solver` along axis `d`, chosen once per pass.
+fn chunk_solver<const D: usize>(solver: RiemannSolver, d: usize) -> ChunkSolver {
+    match (solver, d) {
+        (RiemannSolver::Hllc, 0) => hllc_chunk::<D, 0>,
+        (RiemannSolver::Hllc, 1) => hllc_chunk::<D, 1>,
+        (RiemannSolver::Hllc, _) => hllc_chunk::<D, 2>,
+        (RiemannSolver::Hlle, 0) => hlle_chunk::<D, 0>,
+        (RiemannSolver::Hlle, 1) => hlle_chunk::<D, 1>,
+        (RiemannSolver::Hlle, _) => hlle_chunk::<D, 2>,
+        (RiemannSolver::Exact, 0) => exact_chunk::<D, 0>,
+        (RiemannSolver::Exact, 1) => exact_chunk::<D, 1>,
+        (RiemannSolver::Exact, _) => exact_chunk::<D, 2>,
     }
 }
 
@@ -508,15 +627,29 @@ pub struct Euler<const D: usize> {
     work: Work,
 }
 
+/// The buffers steps reuse, and what the last step derived from its result.
 #[derive(Debug, Clone, Default)]
 struct Work {
-    w: Vec<f64>,
+    /// Primitives of the step's start state (row-interleaved, ghosts
+    /// filled each step).
+    w0: Vec<f64>,
+    /// Primitives of the half-step state (van Leer) or of a stage (method
+    /// of lines).
+    wh: Vec<f64>,
+    /// Primitives of the new state, from the corrector's update.
+    wn: Vec<f64>,
+    /// Face fluxes per axis (row-interleaved, by the cell below the face).
     flux: Vec<Vec<f64>>,
-    half: Vec<f64>,
+    /// The new conserved state.
     next: Vec<f64>,
-    scratch: Vec<f64>,
+    /// The start state, restored if a method-of-lines step fails.
     prev: Vec<f64>,
     steppers: Steppers,
+    /// The stamp of the state whose interior primitives `w0` holds.
+    w0_stamp: Option<u64>,
+    /// The stamp of the state the last step ended in, and its largest
+    /// signal rate (the CFL timestep's denominator).
+    rate: Option<(u64, f64)>,
 }
 
 impl<const D: usize> Euler<D> {
@@ -602,11 +735,25 @@ impl<const D: usize> Euler<D> {
                 expected: format!("{:?}", self.mesh.n()),
             });
         }
+        let rate = match self.work.rate {
+            // The rate the last step computed from this very state.
+            Some((stamp, rate)) if stamp == state.stamp && state.gamma == self.gamma => rate,
+            _ => self.fresh_rate(state),
+        };
+        hydrokit_time::criteria::mesh_cfl(cfl, 1.0, rate).map_err(|e| MeshError::Parameter {
+            name: e.name,
+            value: e.value,
+            reason: e.reason,
+        })
+    }
+
+    /// The largest signal rate over the interior of `state`, computed anew.
+    /// Parallel over segments of interior rows: the maxima combine to the
+    /// same bits in any order (a maximum is exact).
+    fn fresh_rate(&self, state: &EulerState<D>) -> f64 {
         let dx = self.mesh.dx();
         let (gamma, geom, nvar) = (self.gamma, &state.geom, nv(D));
-        // Parallel over segments of interior rows: the maxima combine to
-        // the same bits in any order (a maximum is exact).
-        let rate = (0..interior_segments(geom))
+        (0..interior_segments(geom))
             .into_par_iter()
             .map(|task| {
                 let cells = interior_segment(geom, task);
@@ -615,18 +762,11 @@ impl<const D: usize> Euler<D> {
                     .map(|u| {
                         let mut v = [0.0; NV_MAX];
                         v[..nvar].copy_from_slice(u);
-                        let w = cons_to_prim::<D>(&v, gamma);
-                        let c = (gamma * w[D + 1] / w[0]).sqrt();
-                        (0..D).map(|d| (w[1 + d].abs() + c) / dx[d]).sum::<f64>()
+                        signal_rate::<D>(&cons_to_prim::<D>(&v, gamma), gamma, &dx)
                     })
                     .fold(0.0_f64, f64::max)
             })
-            .reduce(|| 0.0, f64::max);
-        hydrokit_time::criteria::mesh_cfl(cfl, 1.0, rate).map_err(|e| MeshError::Parameter {
-            name: e.name,
-            value: e.value,
-            reason: e.reason,
-        })
+            .reduce(|| 0.0, f64::max)
     }
 
     /// Advances `state` by `dt`. On error the state is unchanged.
@@ -689,76 +829,108 @@ impl<const D: usize> Euler<D> {
 
     fn van_leer(&mut self, state: &mut EulerState<D>, dt: f64) -> Result<(), MeshError> {
         let geom = state.geom;
-        let gamma = self.gamma;
+        let (gamma, dx, step) = (self.gamma, self.mesh.dx(), self.steps);
+        let rows = Rows {
+            nx: geom.dims[0],
+            nvar: nv(D),
+        };
         let len = state.u.len();
-        let work = &mut self.work;
-        // Predictor: first-order fluxes, half step.
+        // The caller's ghost cells are filled as before (checkpoints store
+        // them); the sweeps read the ghosts of the primitive arrays.
         fill_ghosts_euler::<D>(&mut state.u, &geom, &self.boundaries);
-        fluxes::<D>(
+        let work = &mut self.work;
+        for buf in [&mut work.w0, &mut work.wh, &mut work.wn, &mut work.next] {
+            buf.resize(len, 0.0);
+        }
+        work.flux.resize(D, Vec::new());
+        for f in &mut work.flux {
+            f.resize(len, 0.0);
+        }
+        // The start state's primitives: those the last step's corrector
+        // computed, if the state is what that step left.
+        if work.w0_stamp != Some(state.stamp) {
+            let how = Settle {
+                check: false,
+                rate: false,
+            };
+            primitives::<D>(&geom, rows, gamma, &dx, &state.u, &mut work.w0, how);
+            work.w0_stamp = Some(state.stamp);
+        }
+        fill_ghosts_rows::<D>(&mut work.w0, &geom, rows, &self.boundaries);
+        let flux_error = |(o, d, m)| riemann_error(&geom, step, o, d, m);
+        // Predictor: first-order fluxes, half step, straight to primitives.
+        let solver = self.scheme.riemann;
+        faces::<D>(&geom, rows, gamma, solver, Reconstruction::Constant, &work.w0, &mut work.flux)
+            .map_err(flux_error)?;
+        let coef: [f64; D] = std::array::from_fn(|d| 0.5 * dt / dx[d]);
+        let how = Settle {
+            check: true,
+            rate: false,
+        };
+        let (bad, _) = update::<D>(
             &geom,
-            gamma,
-            self.scheme.riemann,
-            Reconstruction::Constant,
+            rows,
+            (gamma, &dx, coef),
             &state.u,
-            &mut work.w,
-            &mut work.flux,
-        )
-        .map_err(|(o, d, m)| riemann_error(&geom, self.steps, o, d, m))?;
-        work.half.resize(len, 0.0);
-        let coef: [f64; D] = std::array::from_fn(|d| 0.5 * dt / self.mesh.dx()[d]);
-        let bad = update::<D>(&geom, gamma, &state.u, &work.flux, coef, &mut work.half);
+            &work.flux,
+            &mut work.wh,
+            &mut [],
+            how,
+        );
         if let Some((o, q, v)) = bad {
-            return Err(negative(&geom, self.steps, o, q, v));
+            return Err(negative(&geom, step, o, q, v));
         }
-        // Corrector: reconstructed fluxes of the half-step state, full step.
-        fill_ghosts_euler::<D>(&mut work.half, &geom, &self.boundaries);
-        fluxes::<D>(
+        // Corrector: reconstructed fluxes of the half-step state, full step,
+        // with the check and the CFL rate of the new state.
+        fill_ghosts_rows::<D>(&mut work.wh, &geom, rows, &self.boundaries);
+        let recon = self.scheme.reconstruction;
+        faces::<D>(&geom, rows, gamma, solver, recon, &work.wh, &mut work.flux)
+            .map_err(flux_error)?;
+        let coef: [f64; D] = std::array::from_fn(|d| dt / dx[d]);
+        let how = Settle {
+            check: true,
+            rate: true,
+        };
+        let (mut bad, mut rate) = update::<D>(
             &geom,
-            gamma,
-            self.scheme.riemann,
-            self.scheme.reconstruction,
-            &work.half,
-            &mut work.w,
-            &mut work.flux,
-        )
-        .map_err(|(o, d, m)| riemann_error(&geom, self.steps, o, d, m))?;
-        work.next.resize(len, 0.0);
-        let coef: [f64; D] = std::array::from_fn(|d| dt / self.mesh.dx()[d]);
-        let mut bad = update::<D>(&geom, gamma, &state.u, &work.flux, coef, &mut work.next);
+            rows,
+            (gamma, &dx, coef),
+            &state.u,
+            &work.flux,
+            &mut work.wn,
+            &mut work.next,
+            how,
+        );
         if bad.is_some() && self.fallback {
-            // Primitive state at the start of the step for the
-            // first-order fluxes of the repaired faces.
-            primitives::<D>(gamma, &state.u, &mut work.w);
-            let mut repaired = 0;
-            while let Some((o, _, _)) = bad {
-                if repaired >= self.mesh.cells() {
-                    break;
-                }
-                repair::<D>(
-                    &geom,
-                    gamma,
-                    &work.w,
-                    &state.u,
-                    &mut work.flux,
-                    coef,
-                    &mut work.next,
-                    o,
-                )
-                .map_err(|(o, d, m)| riemann_error(&geom, self.steps, o, d, m))?;
-                repaired += 1;
-                let again = first_bad::<D>(&geom, gamma, &work.next);
-                if again.map(|(a, _, _)| a) == Some(o) {
-                    bad = again;
-                    break;
-                }
-                bad = again;
+            let (repaired, still) = repair_all::<D>(
+                &geom,
+                rows,
+                (gamma, coef),
+                &work.w0,
+                &state.u,
+                &mut work.flux,
+                &mut work.next,
+                self.mesh.cells(),
+            );
+            self.fallback_cells += repaired;
+            bad = still;
+            if bad.is_none() {
+                // Repaired cells changed: their primitives and the rate anew.
+                let how = Settle {
+                    check: false,
+                    rate: true,
+                };
+                rate = primitives::<D>(&geom, rows, gamma, &dx, &work.next, &mut work.wn, how).1;
             }
-            self.fallback_cells += repaired as u64;
         }
         if let Some((o, q, v)) = bad {
-            return Err(negative(&geom, self.steps, o, q, v));
+            return Err(negative(&geom, step, o, q, v));
         }
         std::mem::swap(&mut state.u, &mut work.next);
+        state.stamp = fresh_stamp();
+        std::mem::swap(&mut work.w0, &mut work.wn);
+        work.w0_stamp = Some(state.stamp);
+        work.rate = Some((state.stamp, rate));
         Ok(())
     }
 
@@ -771,18 +943,28 @@ impl<const D: usize> Euler<D> {
         let geom = state.geom;
         // Finite ghosts for the integrator's whole-state check.
         fill_ghosts_euler::<D>(&mut state.u, &geom, &self.boundaries);
+        // The values change (or are restored): nothing derived from them
+        // before holds.
+        state.stamp = fresh_stamp();
         let work = &mut self.work;
         work.prev.clear();
         work.prev.extend_from_slice(&state.u);
-        work.scratch.resize(state.u.len(), 0.0);
+        work.wh.resize(state.u.len(), 0.0);
+        work.flux.resize(D, Vec::new());
+        for f in &mut work.flux {
+            f.resize(state.u.len(), 0.0);
+        }
         let mut rate = EulerRate::<D> {
             geom,
+            rows: Rows {
+                nx: geom.dims[0],
+                nvar: nv(D),
+            },
             gamma: self.gamma,
             scheme: self.scheme,
             boundaries: self.boundaries,
             dx: self.mesh.dx(),
-            scratch: &mut work.scratch,
-            w: &mut work.w,
+            w: &mut work.wh,
             flux: &mut work.flux,
         };
         let result = work.steppers.step(integrator, &mut rate, &mut state.u, dt);
@@ -861,146 +1043,106 @@ fn fill_ghosts_euler<const D: usize>(u: &mut [f64], geom: &Geom<D>, boundaries: 
     );
 }
 
-/// Primitive variables of every stored cell (ghosts included).
-fn primitives<const D: usize>(gamma: f64, u: &[f64], w: &mut Vec<f64>) {
-    let nvar = nv(D);
-    w.resize(u.len(), 0.0);
-    w.par_chunks_mut(nvar * 1024)
-        .zip(u.par_chunks(nvar * 1024))
-        .for_each(|(wc, uc)| {
-            for (wi, ui) in wc.chunks_exact_mut(nvar).zip(uc.chunks_exact(nvar)) {
-                let mut c = [0.0; NV_MAX];
-                c[..nvar].copy_from_slice(ui);
-                let p = cons_to_prim::<D>(&c, gamma);
-                wi.copy_from_slice(&p[..nvar]);
-            }
-        });
-}
-
-/// Cells per parallel task along x in 1-D.
-const SEGMENT: usize = 2048;
-
-/// Runs `f(out_run, first_cell)` over runs of cells along x, in parallel:
-/// interior lines of the axes other than `ext` and, along `ext`, one extra
-/// layer below the interior (the faces below the first interior cell). The
-/// results (first failing offset) are reduced to the smallest.
-fn par_runs<const D: usize, F>(
-    geom: &Geom<D>,
-    nvar: usize,
-    out: &mut [f64],
-    ext: Option<usize>,
-    f: F,
-) -> Option<usize>
-where
-    F: Fn(&mut [f64], usize) -> Option<usize> + Sync,
-{
-    let g = geom.g;
-    let below = |d: usize| usize::from(ext == Some(d));
-    let x0 = g - below(0);
-    let x1 = g + geom.n[0];
-    let min_some = |a: Option<usize>, b: Option<usize>| match (a, b) {
-        (Some(x), Some(y)) => Some(x.min(y)),
-        (x, None) => x,
-        (None, y) => y,
-    };
-    if D == 1 {
-        out[x0 * nvar..x1 * nvar]
-            .par_chunks_mut(SEGMENT * nvar)
-            .enumerate()
-            .map(|(k, run)| f(run, x0 + k * SEGMENT))
-            .reduce(|| None, min_some)
-    } else {
-        let s1 = geom.strides[1];
-        out.par_chunks_mut(s1 * nvar)
-            .enumerate()
-            .map(|(l, chunk)| {
-                let mut rest = l;
-                for d in 1..D {
-                    let k = rest % geom.dims[d];
-                    rest /= geom.dims[d];
-                    if k + below(d) < g || k >= g + geom.n[d] {
-                        return None;
-                    }
-                }
-                f(&mut chunk[x0 * nvar..x1 * nvar], l * s1 + x0)
-            })
-            .reduce(|| None, min_some)
-    }
-}
-
-/// Face states along axis `d` at the upper face of cell `c`: the left
-/// state from c, the right from c + s_d, each reconstructed.
-#[inline(always)]
-fn face_states<const D: usize>(
-    w: &[f64],
-    c: usize,
-    s: usize,
-    reconstruction: Reconstruction,
-) -> (Vars, Vars) {
-    let nvar = nv(D);
-    let mut wl = [0.0; NV_MAX];
-    let mut wr = [0.0; NV_MAX];
-    let (a, b) = (c * nvar, (c + s) * nvar);
-    wl[..nvar].copy_from_slice(&w[a..a + nvar]);
-    wr[..nvar].copy_from_slice(&w[b..b + nvar]);
-    if let Reconstruction::Linear(limiter) = reconstruction {
-        let (am, bp) = ((c - s) * nvar, (c + 2 * s) * nvar);
-        for k in 0..nvar {
-            let (um, u0, u1, u2) = (w[am + k], w[a + k], w[b + k], w[bp + k]);
-            wl[k] = u0 + 0.5 * limiter.slope(u0 - um, u1 - u0);
-            wr[k] = u1 - 0.5 * limiter.slope(u1 - u0, u2 - u1);
-        }
-    }
-    (wl, wr)
-}
-
 type FluxError = (usize, usize, String);
 
-/// Face fluxes of every axis from conserved `u` (ghosts filled) into
-/// `flux[d]`, indexed by the cell below the face.
-fn fluxes<const D: usize>(
+/// Primitives of the interior cells of the cell-major `u` into the
+/// row-interleaved `w`, with the check and rate of `how`.
+fn primitives<const D: usize>(
     geom: &Geom<D>,
+    rows: Rows,
+    gamma: f64,
+    dx: &[f64; D],
+    u: &[f64],
+    w: &mut [f64],
+    how: Settle,
+) -> Settled {
+    run_tasks::<D, _, _, _, _>(geom, rows, None, w, &mut [], || (None, 0.0), combine, |task| {
+        primitive_task::<D>(u, gamma, dx, how, task)
+    })
+}
+
+/// Face fluxes of every axis from the row-interleaved primitives `w`
+/// (ghosts filled) into `flux[d]`, indexed by the cell below the face. The
+/// reconstruction and solver are chosen here, once per pass.
+fn faces<const D: usize>(
+    geom: &Geom<D>,
+    rows: Rows,
     gamma: f64,
     solver: RiemannSolver,
     reconstruction: Reconstruction,
-    u: &[f64],
-    w: &mut Vec<f64>,
-    flux: &mut Vec<Vec<f64>>,
+    w: &[f64],
+    flux: &mut [Vec<f64>],
 ) -> Result<(), FluxError> {
-    let nvar = nv(D);
-    primitives::<D>(gamma, u, w);
-    flux.resize(D, Vec::new());
-    let w: &[f64] = w;
+    let args = (geom, rows, gamma, solver, w);
+    match reconstruction {
+        Reconstruction::Constant => faces_with::<D, ConstantRecon>(args, flux),
+        Reconstruction::Linear(Limiter::Minmod) => {
+            faces_with::<D, LinearRecon<MinmodSlope>>(args, flux)
+        }
+        Reconstruction::Linear(Limiter::Mc) => faces_with::<D, LinearRecon<McSlope>>(args, flux),
+        Reconstruction::Linear(Limiter::VanLeer) => {
+            faces_with::<D, LinearRecon<VanLeerSlope>>(args, flux)
+        }
+        Reconstruction::Linear(Limiter::Superbee) => {
+            faces_with::<D, LinearRecon<SuperbeeSlope>>(args, flux)
+        }
+    }
+}
+
+/// [`faces`] with the reconstruction as a type. A failing face is the one
+/// with the smallest offset on the first axis that has one.
+fn faces_with<const D: usize, R: Recon>(
+    (geom, rows, gamma, solver, w): (&Geom<D>, Rows, f64, RiemannSolver, &[f64]),
+    flux: &mut [Vec<f64>],
+) -> Result<(), FluxError> {
     for (d, fd) in flux.iter_mut().enumerate() {
-        fd.resize(u.len(), 0.0);
         let s = geom.strides[d];
-        let failed = par_runs::<D, _>(geom, nvar, fd, Some(d), |run, first| {
-            for (k, out) in run.chunks_exact_mut(nvar).enumerate() {
-                let c = first + k;
-                let (wl, wr) = face_states::<D>(w, c, s, reconstruction);
-                match riemann_flux::<D>(solver, &wl, &wr, d, gamma) {
-                    Ok(f) => out.copy_from_slice(&f[..nvar]),
-                    Err(_) => return Some(c),
-                }
-            }
-            None
-        });
-        if let Some(c) = failed {
-            let (wl, wr) = face_states::<D>(w, c, s, reconstruction);
-            let message = riemann_flux::<D>(solver, &wl, &wr, d, gamma)
-                .err()
-                .unwrap_or_default();
-            return Err((c, d, message));
+        let solve: ChunkSolver = chunk_solver::<D>(solver, d);
+        let failed = run_tasks::<D, _, _, _, _>(
+            geom,
+            rows,
+            Some(d),
+            fd,
+            &mut [],
+            || None,
+            |a: Option<(usize, String)>, b| match (a, b) {
+                (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
+                (x, None) => x,
+                (None, y) => y,
+            },
+            |task| face_task::<D, R>(w, rows, s, gamma, solve, task).err(),
+        );
+        if let Some((c, m)) = failed {
+            return Err((c, d, m));
         }
     }
     Ok(())
 }
 
+/// The update u = base − Σ_d coef_d (F_d(c) − F_d(c − s_d)) over the
+/// interior: primitives into `w` (row-interleaved), conserved values into
+/// `out` (cell-major, unless empty), with the check and rate of `how`.
+#[allow(clippy::too_many_arguments)]
+fn update<const D: usize>(
+    geom: &Geom<D>,
+    rows: Rows,
+    (gamma, dx, coef): (f64, &[f64; D], [f64; D]),
+    base: &[f64],
+    flux: &[Vec<f64>],
+    w: &mut [f64],
+    out: &mut [f64],
+    how: Settle,
+) -> Settled {
+    run_tasks::<D, _, _, _, _>(geom, rows, None, w, out, || (None, 0.0), combine, |task| {
+        update_task::<D>(base, flux, rows, &geom.strides, coef, gamma, dx, how, false, task)
+    })
+}
+
 /// Is the conserved cell state physical? Returns the failing quantity.
 #[inline(always)]
-fn unphysical<const D: usize>(cell: &[f64], gamma: f64) -> Option<(&'static str, f64)> {
+pub(crate) fn unphysical<const D: usize>(cell: &[f64], gamma: f64) -> Option<(&'static str, f64)> {
     let mut c = [0.0; NV_MAX];
-    c[..nv(D)].copy_from_slice(cell);
+    c[..nv(D)].copy_from_slice(&cell[..nv(D)]);
     let w = cons_to_prim::<D>(&c, gamma);
     if !(w[0] > 0.0 && w[0].is_finite()) {
         return Some(("density", w[0]));
@@ -1012,42 +1154,6 @@ fn unphysical<const D: usize>(cell: &[f64], gamma: f64) -> Option<(&'static str,
         return Some(("momentum", c[k]));
     }
     None
-}
-
-/// out = base − Σ_d coef_d (F_d[c] − F_d[c − s_d]) over the interior;
-/// returns the first cell with a non-physical result.
-fn update<const D: usize>(
-    geom: &Geom<D>,
-    gamma: f64,
-    base: &[f64],
-    flux: &[Vec<f64>],
-    coef: [f64; D],
-    out: &mut [f64],
-) -> Option<(usize, &'static str, f64)> {
-    let nvar = nv(D);
-    par_runs::<D, _>(geom, nvar, out, None, |run, first| {
-        let mut bad = None;
-        for (k, o) in run.chunks_exact_mut(nvar).enumerate() {
-            let c = first + k;
-            for v in 0..nvar {
-                let mut div = 0.0;
-                for d in 0..D {
-                    let s = geom.strides[d];
-                    div += coef[d] * (flux[d][c * nvar + v] - flux[d][(c - s) * nvar + v]);
-                }
-                o[v] = base[c * nvar + v] - div;
-            }
-            if bad.is_none() && unphysical::<D>(o, gamma).is_some() {
-                bad = Some(c);
-            }
-        }
-        bad
-    })
-    .map(|c| {
-        let (q, v) =
-            unphysical::<D>(&out[c * nvar..(c + 1) * nvar], gamma).unwrap_or(("state", f64::NAN));
-        (c, q, v)
-    })
 }
 
 /// The first interior cell with a non-physical state (smallest storage
@@ -1070,12 +1176,81 @@ fn first_bad<const D: usize>(
         .min_by_key(|&(o, _, _)| o)
 }
 
+/// Every interior cell of the cell-major `u` with a non-physical state.
+fn all_bad<const D: usize>(geom: &Geom<D>, gamma: f64, u: &[f64]) -> BTreeSet<usize> {
+    let nvar = nv(D);
+    (0..interior_segments(geom))
+        .into_par_iter()
+        .flat_map_iter(|task| {
+            interior_segment(geom, task)
+                .filter(move |&o| unphysical::<D>(&u[o * nvar..(o + 1) * nvar], gamma).is_some())
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .collect()
+}
+
+/// The positivity fallback over the non-physical cells of `out`, smallest
+/// offset first: the sequence a rescan of the interior after each repair
+/// would give, kept in an ordered set that only a repaired cell and its
+/// neighbours (the cells a repair changes) update. Stops when a repaired
+/// cell is still the first bad one, or after `cap` repairs. Returns the
+/// cells repaired and the first cell still bad.
+#[allow(clippy::too_many_arguments)]
+fn repair_all<const D: usize>(
+    geom: &Geom<D>,
+    rows: Rows,
+    (gamma, coef): (f64, [f64; D]),
+    w: &[f64],
+    base: &[f64],
+    flux: &mut [Vec<f64>],
+    out: &mut [f64],
+    cap: usize,
+) -> (u64, Option<(usize, &'static str, f64)>) {
+    let nvar = nv(D);
+    let mut bad = all_bad::<D>(geom, gamma, out);
+    let mut repaired = 0;
+    while let Some(&o) = bad.first() {
+        if repaired >= cap {
+            break;
+        }
+        repair::<D>(geom, rows, gamma, w, base, flux, coef, out, o);
+        repaired += 1;
+        for cell in neighbourhood(geom, o) {
+            if !is_interior(geom, cell) {
+                continue;
+            }
+            if unphysical::<D>(&out[cell * nvar..(cell + 1) * nvar], gamma).is_some() {
+                bad.insert(cell);
+            } else {
+                bad.remove(&cell);
+            }
+        }
+        if bad.first() == Some(&o) {
+            break;
+        }
+    }
+    let first = bad.first().map(|&o| {
+        let (q, v) = unphysical::<D>(&out[o * nvar..(o + 1) * nvar], gamma)
+            .unwrap_or(("state", f64::NAN));
+        (o, q, v)
+    });
+    (repaired as u64, first)
+}
+
+/// Cell `c` and its 2D face neighbours (some may be ghosts).
+fn neighbourhood<const D: usize>(geom: &Geom<D>, c: usize) -> impl Iterator<Item = usize> {
+    let strides = geom.strides;
+    std::iter::once(c).chain((0..D).flat_map(move |d| [c - strides[d], c + strides[d]]))
+}
+
 /// The positivity fallback for one cell: first-order HLLE fluxes of the
-/// start state `w` on its 2D faces, then the cell and its neighbours
-/// updated again from `base`.
+/// start state `w` (row-interleaved, ghosts filled) on its 2D faces, then
+/// the cell and its interior neighbours updated again from `base`.
 #[allow(clippy::too_many_arguments)]
 fn repair<const D: usize>(
     geom: &Geom<D>,
+    rows: Rows,
     gamma: f64,
     w: &[f64],
     base: &[f64],
@@ -1083,23 +1258,19 @@ fn repair<const D: usize>(
     coef: [f64; D],
     out: &mut [f64],
     c: usize,
-) -> Result<(), FluxError> {
+) {
     let nvar = nv(D);
+    let cell = |o: usize| -> Vars { std::array::from_fn(|v| if v < nvar { w[rows.at(o, v)] } else { 0.0 }) };
     for d in 0..D {
         let s = geom.strides[d];
         for face in [c - s, c] {
-            let (wl, wr) = face_states::<D>(w, face, s, Reconstruction::Constant);
-            let f = riemann_flux::<D>(RiemannSolver::Hlle, &wl, &wr, d, gamma)
-                .map_err(|m| (face, d, m))?;
-            flux[d][face * nvar..(face + 1) * nvar].copy_from_slice(&f[..nvar]);
+            let f = hlle_flux::<D>(&cell(face), &cell(face + s), d, gamma);
+            for (v, &x) in f.iter().enumerate().take(nvar) {
+                flux[d][rows.at(face, v)] = x;
+            }
         }
     }
-    let mut cells = vec![c];
-    for d in 0..D {
-        cells.push(c - geom.strides[d]);
-        cells.push(c + geom.strides[d]);
-    }
-    for cell in cells {
+    for cell in neighbourhood(geom, c) {
         // Only interior cells are updated; ghosts are refilled next step.
         if !is_interior(geom, cell) {
             continue;
@@ -1108,12 +1279,11 @@ fn repair<const D: usize>(
             let mut div = 0.0;
             for d in 0..D {
                 let s = geom.strides[d];
-                div += coef[d] * (flux[d][cell * nvar + v] - flux[d][(cell - s) * nvar + v]);
+                div += coef[d] * (flux[d][rows.at(cell, v)] - flux[d][rows.at(cell - s, v)]);
             }
             out[cell * nvar + v] = base[cell * nvar + v] - div;
         }
     }
-    Ok(())
 }
 
 fn is_interior<const D: usize>(geom: &Geom<D>, mut offset: usize) -> bool {
@@ -1130,11 +1300,11 @@ fn is_interior<const D: usize>(geom: &Geom<D>, mut offset: usize) -> bool {
 /// The semi-discrete Euler rate −Σ_d ΔF_d/Δx_d for method-of-lines stepping.
 struct EulerRate<'a, const D: usize> {
     geom: Geom<D>,
+    rows: Rows,
     gamma: f64,
     scheme: EulerScheme,
     boundaries: [Boundary; D],
     dx: [f64; D],
-    scratch: &'a mut Vec<f64>,
     w: &'a mut Vec<f64>,
     flux: &'a mut Vec<Vec<f64>>,
 }
@@ -1142,36 +1312,22 @@ struct EulerRate<'a, const D: usize> {
 impl<const D: usize> System for EulerRate<'_, D> {
     type Error = FluxErrorDisplay;
     fn rate(&mut self, _t: f64, y: &[f64], dydt: &mut [f64]) -> Result<(), Self::Error> {
-        self.scratch.copy_from_slice(y);
-        fill_ghosts_euler::<D>(self.scratch, &self.geom, &self.boundaries);
-        fluxes::<D>(
-            &self.geom,
-            self.gamma,
-            self.scheme.riemann,
-            self.scheme.reconstruction,
-            self.scratch,
-            self.w,
-            self.flux,
-        )
-        .map_err(FluxErrorDisplay)?;
-        let coef: [f64; D] = std::array::from_fn(|d| 1.0 / self.dx[d]);
-        let nvar = nv(D);
+        let (geom, rows, gamma, dx) = (self.geom, self.rows, self.gamma, self.dx);
+        // The stage's primitives from its interior; ghosts on them.
+        let how = Settle {
+            check: false,
+            rate: false,
+        };
+        primitives::<D>(&geom, rows, gamma, &dx, y, self.w, how);
+        fill_ghosts_rows::<D>(self.w, &geom, rows, &self.boundaries);
+        let (solver, recon) = (self.scheme.riemann, self.scheme.reconstruction);
+        faces::<D>(&geom, rows, gamma, solver, recon, self.w, self.flux)
+            .map_err(FluxErrorDisplay)?;
+        let coef: [f64; D] = std::array::from_fn(|d| 1.0 / dx[d]);
         let flux: &[Vec<f64>] = self.flux;
-        let geom = self.geom;
         // The rate may be unphysical as a state; no check here.
-        par_runs::<D, _>(&geom, nvar, dydt, None, |run, first| {
-            for (k, o) in run.chunks_exact_mut(nvar).enumerate() {
-                let c = first + k;
-                for v in 0..nvar {
-                    let mut div = 0.0;
-                    for d in 0..D {
-                        let s = geom.strides[d];
-                        div += coef[d] * (flux[d][c * nvar + v] - flux[d][(c - s) * nvar + v]);
-                    }
-                    o[v] = -div;
-                }
-            }
-            None
+        run_tasks::<D, _, _, _, _>(&geom, rows, None, &mut [], dydt, || (None, 0.0), combine, |task| {
+            update_task::<D>(&[], flux, rows, &geom.strides, coef, gamma, &dx, how, true, task)
         });
         Ok(())
     }

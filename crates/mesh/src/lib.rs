@@ -50,6 +50,7 @@ mod error;
 mod euler;
 mod limiter;
 mod mesh;
+mod pencil;
 mod stencil;
 
 pub use advection::{Advection, MolIntegrator, Scheme, DEFAULT_GROWTH_LIMIT};

@@ -43,17 +43,71 @@ impl Limiter {
     /// maxmod(minmod(2a, b), minmod(a, 2b)) (Roe 1985).
     #[inline(always)]
     pub fn slope(self, a: f64, b: f64) -> f64 {
-        if a * b <= 0.0 {
-            return 0.0;
+        match self {
+            Limiter::Minmod => MinmodSlope::slope(a, b),
+            Limiter::Mc => McSlope::slope(a, b),
+            Limiter::VanLeer => VanLeerSlope::slope(a, b),
+            Limiter::Superbee => SuperbeeSlope::slope(a, b),
         }
-        let s = a.signum();
-        let (a, b) = (a.abs(), b.abs());
-        s * match self {
-            Limiter::Minmod => a.min(b),
-            Limiter::Mc => (2.0 * a).min(0.5 * (a + b)).min(2.0 * b),
-            Limiter::VanLeer => 2.0 * a * b / (a + b),
-            Limiter::Superbee => (2.0 * a).min(b).max(a.min(2.0 * b)),
-        }
+    }
+}
+
+/// A limiter as a type, so a sweep picks it once and its loops carry no
+/// dispatch; [`Limiter::slope`] delegates here, so each formula is written
+/// once.
+pub(crate) trait Slope: Copy + Send + Sync {
+    /// The limited slope from a = u_i − u_{i−1}, b = u_{i+1} − u_i.
+    fn slope(a: f64, b: f64) -> f64;
+}
+
+/// The shared form of the four limiters: s·φ(|a|, |b|) with s = sign(a),
+/// 0 at an extremum (ab ≤ 0). Written as a select over a value computed in
+/// every case, so vector loops stay branch-free; the result is the same.
+#[inline(always)]
+fn limited(a: f64, b: f64, phi: impl Fn(f64, f64) -> f64) -> f64 {
+    let v = a.signum() * phi(a.abs(), b.abs());
+    if a * b <= 0.0 {
+        0.0
+    } else {
+        v
+    }
+}
+
+/// minmod(a, b) (Roe 1986).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MinmodSlope;
+/// minmod(2a, (a+b)/2, 2b) (van Leer 1977).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct McSlope;
+/// 2ab/(a+b) (van Leer 1974).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct VanLeerSlope;
+/// maxmod(minmod(2a, b), minmod(a, 2b)) (Roe 1985).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct SuperbeeSlope;
+
+impl Slope for MinmodSlope {
+    #[inline(always)]
+    fn slope(a: f64, b: f64) -> f64 {
+        limited(a, b, |a, b| a.min(b))
+    }
+}
+impl Slope for McSlope {
+    #[inline(always)]
+    fn slope(a: f64, b: f64) -> f64 {
+        limited(a, b, |a, b| (2.0 * a).min(0.5 * (a + b)).min(2.0 * b))
+    }
+}
+impl Slope for VanLeerSlope {
+    #[inline(always)]
+    fn slope(a: f64, b: f64) -> f64 {
+        limited(a, b, |a, b| 2.0 * a * b / (a + b))
+    }
+}
+impl Slope for SuperbeeSlope {
+    #[inline(always)]
+    fn slope(a: f64, b: f64) -> f64 {
+        limited(a, b, |a, b| (2.0 * a).min(b).max(a.min(2.0 * b)))
     }
 }
 

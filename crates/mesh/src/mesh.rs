@@ -392,6 +392,23 @@ impl<const D: usize> Field<D> {
     }
 }
 
+/// The interior cells (coordinates along the axis, ghosts counted) that
+/// ghost layer k (0 next to the interior) copies below and above an axis of
+/// `nd` cells with `g` ghost layers, and whether a reflecting wall flips the
+/// normal component. Sources are always interior, so the order in which an
+/// axis's ghosts are filled does not matter.
+#[inline]
+pub(crate) fn ghost_sources(b: Boundary, g: usize, nd: usize, k: usize) -> (usize, usize, bool) {
+    match b {
+        Boundary::Periodic => (g + nd - 1 - k % nd, g + k % nd, false),
+        Boundary::Outflow => (g, g + nd - 1, false),
+        Boundary::Reflecting => {
+            let k = k.min(nd - 1);
+            (g + k, g + nd - 1 - k, true)
+        }
+    }
+}
+
 /// Ghost filling on raw storage, shared by scalar fields (`nvar` = 1) and
 /// the Euler solver's cell-major state (`nvar` = D + 2). With
 /// `flip_normal`, a reflecting wall on axis d also negates component
@@ -426,18 +443,8 @@ pub(crate) fn fill_ghosts<const D: usize>(
             for k in 0..g {
                 let lo_ghost = base + (g - 1 - k) * s;
                 let hi_ghost = base + (g + nd + k) * s;
-                let (lo_src, hi_src, flip) = match boundaries[d] {
-                    Boundary::Periodic => (
-                        base + (g + nd - 1 - k % nd) * s,
-                        base + (g + k % nd) * s,
-                        false,
-                    ),
-                    Boundary::Outflow => (base + g * s, base + (g + nd - 1) * s, false),
-                    Boundary::Reflecting => {
-                        let k = k.min(nd - 1);
-                        (base + (g + k) * s, base + (g + nd - 1 - k) * s, flip_normal)
-                    }
-                };
+                let (lo, hi, flip) = ghost_sources(boundaries[d], g, nd, k);
+                let (lo_src, hi_src, flip) = (base + lo * s, base + hi * s, flip && flip_normal);
                 for (dst, src) in [(lo_ghost, lo_src), (hi_ghost, hi_src)] {
                     for v in 0..nvar {
                         data[dst * nvar + v] = data[src * nvar + v];

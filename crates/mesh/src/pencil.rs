@@ -1,0 +1,578 @@
+//! The Euler solver's sweeps as loops over pencils: 1-D runs of cells along
+//! x, with the variables of each run in structure-of-arrays lanes (the
+//! layout of Athena++'s `Reconstruct`/`RiemannSolver` over `il..iu`, Stone
+//! et al. 2020 §3). Primitive variables and face fluxes are stored
+//! *row-interleaved*: for each storage row along x, the `nvar` variables
+//! one after another, each `nx` values long, so a row of every variable is
+//! one contiguous block a parallel task owns, and the cells c − s, c, c + s
+//! of a face stencil along any axis are three shifted slices of the same
+//! length.
+//!
+//! Work inside a pencil goes in chunks of [`CH`] cells or faces through
+//! stack lanes: reconstruction into face-state lanes, then the Riemann
+//! solver over the lanes, then one copy out. The loops have no dispatch
+//! (the limiter, the solver and the axis are type or const parameters
+//! chosen once per pass), no bounds checks (every index is below a length
+//! the loop has checked) and no branches (selects), so the compiler
+//! vectorises them. Every value is the same expression, in the same order,
+//! as the cell-by-cell formulation of `euler.rs` uses, so the results are
+//! the same to the bit.
+
+use rayon::prelude::*;
+
+use crate::euler::{cons_to_prim, signal_rate, NV_MAX};
+use crate::limiter::Slope;
+use crate::mesh::{ghost_sources, Boundary};
+use crate::stencil::Geom;
+
+/// Cells or faces per chunk of a pencil: the lanes of one chunk stay in the
+/// first-level cache.
+pub(crate) const CH: usize = 64;
+
+/// Structure-of-arrays lanes of one chunk: variable-major.
+pub(crate) type Lanes = [[f64; CH]; NV_MAX];
+
+/// Cells per parallel task along x in 1-D (each row is a task in 2-D and
+/// 3-D).
+const SEGMENT: usize = 4096;
+
+/// The row-interleaved layout of per-cell variables over the ghosted mesh:
+/// value (cell c, variable v) at ((c / nx)·nvar + v)·nx + c % nx.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rows {
+    /// Stored cells along x (ghosts included).
+    pub nx: usize,
+    /// Variables per cell.
+    pub nvar: usize,
+}
+
+impl Rows {
+    /// The index of variable `v` of cell `c`.
+    #[inline(always)]
+    pub fn at(&self, c: usize, v: usize) -> usize {
+        ((c / self.nx) * self.nvar + v) * self.nx + c % self.nx
+    }
+
+    /// Variable `v` of the `n` cells from `c` on (one row).
+    #[inline(always)]
+    pub fn run<'a>(&self, data: &'a [f64], c: usize, v: usize, n: usize) -> &'a [f64] {
+        let a = self.at(c, v);
+        &data[a..a + n]
+    }
+
+    /// The values of one stored row (all variables).
+    fn row_len(&self) -> usize {
+        self.nx * self.nvar
+    }
+}
+
+/// The cell values of lanes `l` at position `i` as one state.
+#[inline(always)]
+pub(crate) fn gather<const D: usize>(l: &Lanes, i: usize) -> [f64; NV_MAX] {
+    let mut w = [0.0; NV_MAX];
+    for k in 0..D + 2 {
+        w[k] = l[k][i];
+    }
+    w
+}
+
+/// Stores `w` at position `i` of lanes `l`.
+#[inline(always)]
+pub(crate) fn scatter<const D: usize>(l: &mut Lanes, i: usize, w: &[f64; NV_MAX]) {
+    for k in 0..D + 2 {
+        l[k][i] = w[k];
+    }
+}
+
+/// Ghost filling on a row-interleaved array: the same sources, axis order
+/// and reflecting-wall flip of the normal component 1 + d as
+/// `mesh::fill_ghosts` on the cell-major state, so the primitive variables
+/// of ghost cells are those of the ghost-filled conserved state (a copy or
+/// a sign flip of a cell commutes with the conversion, exactly).
+pub(crate) fn fill_ghosts_rows<const D: usize>(
+    w: &mut [f64],
+    geom: &Geom<D>,
+    rows: Rows,
+    boundaries: &[Boundary; D],
+) {
+    let (g, nx, nvar) = (geom.g, rows.nx, rows.nvar);
+    let rl = rows.row_len();
+    let stored_rows = w.len() / rl;
+    let n0 = geom.n[0];
+    for row in w.chunks_exact_mut(rl) {
+        for (v, a) in row.chunks_exact_mut(nx).enumerate() {
+            for k in 0..g {
+                let (lo, hi, flip) = ghost_sources(boundaries[0], g, n0, k);
+                a[g - 1 - k] = a[lo];
+                a[g + n0 + k] = a[hi];
+                if flip && v == 1 {
+                    a[g - 1 - k] = -a[g - 1 - k];
+                    a[g + n0 + k] = -a[g + n0 + k];
+                }
+            }
+        }
+    }
+    for d in 1..D {
+        let step = geom.strides[d] / nx;
+        let nd = geom.n[d];
+        let lines = stored_rows / geom.dims[d];
+        for line in 0..lines {
+            // The first row of the line: its coordinates on the other axes.
+            let mut rest = line;
+            let mut base = 0;
+            for e in 1..D {
+                if e == d {
+                    continue;
+                }
+                base += (rest % geom.dims[e]) * (geom.strides[e] / nx);
+                rest /= geom.dims[e];
+            }
+            for k in 0..g {
+                let (lo, hi, flip) = ghost_sources(boundaries[d], g, nd, k);
+                for (dst, src) in [(g - 1 - k, lo), (g + nd + k, hi)] {
+                    let (dst, src) = (base + dst * step, base + src * step);
+                    w.copy_within(src * rl..(src + 1) * rl, dst * rl);
+                    if flip {
+                        let a = (dst * nvar + 1 + d) * nx;
+                        for x in &mut w[a..a + nx] {
+                            *x = -*x;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// One task of a pass: cells [first, first + len) of one storage row, with
+/// that range's slices of the pass's outputs (a row-interleaved array's
+/// variables, a cell-major array), either of which may be empty.
+pub(crate) struct Task<'a> {
+    /// Storage offset of the first cell.
+    pub first: usize,
+    /// Cells in the task.
+    pub len: usize,
+    /// The range of each variable of the row-interleaved output.
+    pub vars: [&'a mut [f64]; NV_MAX],
+    /// The range of the cell-major output (D + 2 values per cell).
+    pub aos: &'a mut [f64],
+}
+
+/// Runs `f` over the tasks of a pass, in parallel, and reduces the results
+/// (the reduction must not depend on the order, as minima and maxima do
+/// not). The cells are the interior, with one extra layer below it on axis
+/// `ext` (the faces below the first interior cell). In 2-D and 3-D a task
+/// is a row; in 1-D a segment of [`SEGMENT`] cells, and a single segment
+/// runs inline, without the pool. `vars` (row-interleaved) and `aos`
+/// (cell-major) are the outputs; either may be empty.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run_tasks<const D: usize, R, I, Red, F>(
+    geom: &Geom<D>,
+    rows: Rows,
+    ext: Option<usize>,
+    vars: &mut [f64],
+    aos: &mut [f64],
+    identity: I,
+    reduce: Red,
+    f: F,
+) -> R
+where
+    R: Send,
+    I: Fn() -> R + Sync + Send,
+    Red: Fn(R, R) -> R + Sync + Send,
+    F: Fn(Task<'_>) -> R + Sync + Send,
+{
+    let (g, nx, nvar) = (geom.g, rows.nx, rows.nvar);
+    let below = |d: usize| usize::from(ext == Some(d));
+    let (x0, x1) = (g - below(0), g + geom.n[0]);
+    let len = x1 - x0;
+
+    if D == 1 {
+        let segments = len.div_ceil(SEGMENT);
+        let mut tasks: Vec<Task<'_>> = Vec::new();
+        if segments == 1 {
+            let aos = if aos.is_empty() {
+                aos
+            } else {
+                &mut aos[x0 * nvar..x1 * nvar]
+            };
+            return f(Task {
+                first: x0,
+                len,
+                vars: split_vars(vars, nx, x0, x1),
+                aos,
+            });
+        }
+        tasks.extend((0..segments).map(|k| Task {
+            first: x0 + k * SEGMENT,
+            len: SEGMENT.min(len - k * SEGMENT),
+            vars: Default::default(),
+            aos: Default::default(),
+        }));
+        for (v, var) in vars.chunks_exact_mut(nx).enumerate() {
+            for (task, piece) in tasks.iter_mut().zip(var[x0..x1].chunks_mut(SEGMENT)) {
+                task.vars[v] = piece;
+            }
+        }
+        if !aos.is_empty() {
+            for (task, piece) in tasks
+                .iter_mut()
+                .zip(aos[x0 * nvar..x1 * nvar].chunks_mut(SEGMENT * nvar))
+            {
+                task.aos = piece;
+            }
+        }
+        return tasks.into_par_iter().map(f).reduce(identity, reduce);
+    }
+    // The first cell of stored row `l` if the row belongs to the pass.
+    let first = |l: usize| -> Option<usize> {
+        let mut rest = l;
+        for d in 1..D {
+            let k = rest % geom.dims[d];
+            rest /= geom.dims[d];
+            if k + below(d) < g || k >= g + geom.n[d] {
+                return None;
+            }
+        }
+        Some(l * nx + x0)
+    };
+    let body = |l: usize, v: &mut [f64], a: &mut [f64]| -> R {
+        let Some(first) = first(l) else {
+            return identity();
+        };
+        let aos = if a.is_empty() {
+            a
+        } else {
+            &mut a[x0 * nvar..x1 * nvar]
+        };
+        f(Task {
+            first,
+            len,
+            vars: split_vars(v, nx, x0, x1),
+            aos,
+        })
+    };
+    let rl = rows.row_len();
+    match (vars.is_empty(), aos.is_empty()) {
+        (false, false) => vars
+            .par_chunks_mut(rl)
+            .zip(aos.par_chunks_mut(rl))
+            .enumerate()
+            .map(|(l, (v, a))| body(l, v, a))
+            .reduce(&identity, &reduce),
+        (false, true) => vars
+            .par_chunks_mut(rl)
+            .enumerate()
+            .map(|(l, v)| body(l, v, &mut []))
+            .reduce(&identity, &reduce),
+        (true, false) => aos
+            .par_chunks_mut(rl)
+            .enumerate()
+            .map(|(l, a)| body(l, &mut [], a))
+            .reduce(&identity, &reduce),
+        (true, true) => identity(),
+    }
+}
+
+/// The range [x0, x1) of every variable of a row-interleaved row (none if
+/// the row is empty).
+fn split_vars(row: &mut [f64], nx: usize, x0: usize, x1: usize) -> [&mut [f64]; NV_MAX] {
+    let mut out: [&mut [f64]; NV_MAX] = Default::default();
+    for (slot, var) in out.iter_mut().zip(row.chunks_exact_mut(nx)) {
+        *slot = &mut var[x0..x1];
+    }
+    out
+}
+
+/// Face-state reconstruction as a type, chosen once per pass.
+pub(crate) trait Recon: Copy + Send + Sync {
+    /// Whether the stencil reaches c − s and c + 2s (linear) or only the
+    /// two cells of the face (constant).
+    const LINEAR: bool;
+    /// Left and right states of `n` faces of one variable from the cells
+    /// c − s, c, c + s, c + 2s (`um` and `u2` are empty when not LINEAR).
+    fn faces(um: &[f64], u0: &[f64], u1: &[f64], u2: &[f64], l: &mut [f64; CH], r: &mut [f64; CH]);
+}
+
+/// Piecewise constant: the face states are the cell values.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ConstantRecon;
+
+impl Recon for ConstantRecon {
+    const LINEAR: bool = false;
+    #[inline(always)]
+    fn faces(_: &[f64], u0: &[f64], u1: &[f64], _: &[f64], l: &mut [f64; CH], r: &mut [f64; CH]) {
+        let n = u0.len();
+        l[..n].copy_from_slice(u0);
+        r[..n].copy_from_slice(u1);
+    }
+}
+
+/// Piecewise linear with limiter `S`: w_L = u0 + ½Δ(c), w_R = u1 − ½Δ(c+s)
+/// (MUSCL, van Leer 1979).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct LinearRecon<S: Slope>(pub S);
+
+impl<S: Slope> Recon for LinearRecon<S> {
+    const LINEAR: bool = true;
+    #[inline(always)]
+    fn faces(
+        um: &[f64],
+        u0: &[f64],
+        u1: &[f64],
+        u2: &[f64],
+        l: &mut [f64; CH],
+        r: &mut [f64; CH],
+    ) {
+        let n = u0.len().min(CH);
+        let (um, u0, u1, u2) = (&um[..n], &u0[..n], &u1[..n], &u2[..n]);
+        for i in 0..n {
+            l[i] = u0[i] + 0.5 * S::slope(u0[i] - um[i], u1[i] - u0[i]);
+            r[i] = u1[i] - 0.5 * S::slope(u1[i] - u0[i], u2[i] - u1[i]);
+        }
+    }
+}
+
+/// A Riemann solver over the first `n` faces of chunk lanes: left states,
+/// right states, the fluxes out. An error names the face (its position in
+/// the chunk) and the solver's message.
+pub(crate) type ChunkSolver = fn(&Lanes, &Lanes, usize, f64, &mut Lanes) -> Result<(), (usize, String)>;
+
+/// Face fluxes along axis `d` (cell stride `s`) of the task's faces, whose
+/// lower cells are the task's cells, from the primitives `w`, into the
+/// task's variable slices.
+pub(crate) fn face_task<const D: usize, R: Recon>(
+    w: &[f64],
+    rows: Rows,
+    s: usize,
+    gamma: f64,
+    solve: ChunkSolver,
+    task: Task<'_>,
+) -> Result<(), (usize, String)> {
+    let mut l: Lanes = [[0.0; CH]; NV_MAX];
+    let mut r: Lanes = [[0.0; CH]; NV_MAX];
+    let mut f: Lanes = [[0.0; CH]; NV_MAX];
+    let Task {
+        first,
+        len,
+        mut vars,
+        ..
+    } = task;
+    let mut start = 0;
+    while start < len {
+        let n = CH.min(len - start);
+        let c = first + start;
+        for v in 0..D + 2 {
+            let u0 = rows.run(w, c, v, n);
+            let u1 = rows.run(w, c + s, v, n);
+            let (um, u2) = if R::LINEAR {
+                (rows.run(w, c - s, v, n), rows.run(w, c + 2 * s, v, n))
+            } else {
+                (&[][..], &[][..])
+            };
+            R::faces(um, u0, u1, u2, &mut l[v], &mut r[v]);
+        }
+        solve(&l, &r, n, gamma, &mut f).map_err(|(i, m)| (c + i, m))?;
+        for (out, lane) in vars.iter_mut().zip(&f).take(D + 2) {
+            out[start..start + n].copy_from_slice(&lane[..n]);
+        }
+        start += n;
+    }
+    Ok(())
+}
+
+/// What an update pass finds: the first non-physical cell (storage offset,
+/// quantity, value) and the largest signal rate Σ_d (|v_d| + c)/Δx_d.
+pub(crate) type Settled = (Option<(usize, &'static str, f64)>, f64);
+
+/// Combines two [`Settled`]: the smaller offset, the larger rate (both
+/// exact, so the order of combination does not matter).
+pub(crate) fn combine(a: Settled, b: Settled) -> Settled {
+    let bad = match (a.0, b.0) {
+        (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
+        (x, None) => x,
+        (None, y) => y,
+    };
+    (bad, a.1.max(b.1))
+}
+
+/// What a conserved chunk turns into.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Settle {
+    /// Check ρ, P > 0 and finite, momenta finite.
+    pub check: bool,
+    /// Compute the signal rate.
+    pub rate: bool,
+}
+
+/// Primitives of the conserved chunk `u` (first `n` cells, starting at
+/// storage offset `c`) into `w`, with the check and the rate of `how`.
+#[inline(always)]
+fn settle<const D: usize>(
+    u: &Lanes,
+    w: &mut Lanes,
+    n: usize,
+    c: usize,
+    gamma: f64,
+    dx: &[f64; D],
+    how: Settle,
+) -> Settled {
+    let n = n.min(CH);
+    let mut ok = true;
+    let mut rate = 0.0_f64;
+    for i in 0..n {
+        let ui = gather::<D>(u, i);
+        let wi = cons_to_prim::<D>(&ui, gamma);
+        scatter::<D>(w, i, &wi);
+        if how.check {
+            let mut good = (wi[0] > 0.0) & wi[0].is_finite();
+            good &= (wi[D + 1] > 0.0) & wi[D + 1].is_finite();
+            for k in 1..=D {
+                good &= ui[k].is_finite();
+            }
+            ok &= good;
+        }
+        if how.rate {
+            rate = rate.max(signal_rate::<D>(&wi, gamma, dx));
+        }
+    }
+    let mut bad = None;
+    if !ok {
+        bad = (0..n).find_map(|i| {
+            crate::euler::unphysical::<D>(&gather::<D>(u, i), gamma).map(|(q, v)| (c + i, q, v))
+        });
+    }
+    (bad, rate)
+}
+
+/// Writes the first `n` cells of chunk lanes `u` into the cell-major slice
+/// `out` (D + 2 values per cell).
+#[inline(always)]
+fn store_cells<const D: usize>(u: &Lanes, n: usize, out: &mut [f64]) {
+    for (i, cell) in out.chunks_exact_mut(D + 2).take(n).enumerate() {
+        for (k, x) in cell.iter_mut().enumerate() {
+            *x = u[k][i];
+        }
+    }
+}
+
+/// The conserved update of the task's cells, u = base − Σ_d coef_d
+/// (F_d(c) − F_d(c − s_d)), from the face fluxes `flux[d]`
+/// (row-interleaved, indexed by the cell below the face), settled: the
+/// primitives into the task's variable slices, the conserved values into
+/// its cell-major slice (if not empty), the check and rate of `how`. With
+/// `negate`, the output is the rate −Σ_d coef_d ΔF_d instead (no base).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn update_task<const D: usize>(
+    base: &[f64],
+    flux: &[Vec<f64>],
+    rows: Rows,
+    strides: &[usize; D],
+    coef: [f64; D],
+    gamma: f64,
+    dx: &[f64; D],
+    how: Settle,
+    negate: bool,
+    task: Task<'_>,
+) -> Settled {
+    let nvar = D + 2;
+    let mut u: Lanes = [[0.0; CH]; NV_MAX];
+    let mut w: Lanes = [[0.0; CH]; NV_MAX];
+    let Task {
+        first,
+        len,
+        mut vars,
+        aos,
+    } = task;
+    let mut found: Settled = (None, 0.0);
+    let mut start = 0;
+    while start < len {
+        let n = CH.min(len - start);
+        let c = first + start;
+        for (v, lane) in u.iter_mut().enumerate().take(nvar) {
+            let mut div = [0.0_f64; CH];
+            for d in 0..D {
+                let hi = rows.run(&flux[d], c, v, n);
+                let lo = rows.run(&flux[d], c - strides[d], v, n);
+                let k = coef[d];
+                for ((acc, a), b) in div[..n].iter_mut().zip(hi).zip(lo) {
+                    *acc += k * (a - b);
+                }
+            }
+            if negate {
+                for (x, dv) in lane[..n].iter_mut().zip(&div[..n]) {
+                    *x = -dv;
+                }
+            } else {
+                let b = &base[c * nvar + v..];
+                for (i, (x, dv)) in lane[..n].iter_mut().zip(&div[..n]).enumerate() {
+                    *x = b[i * nvar] - dv;
+                }
+            }
+        }
+        if !aos.is_empty() {
+            store_cells::<D>(&u, n, &mut aos[start * nvar..(start + n) * nvar]);
+        }
+        if negate {
+            start += n;
+            continue;
+        }
+        let got = settle::<D>(&u, &mut w, n, c, gamma, dx, how);
+        // The first bad cell of the task is in its first bad chunk.
+        if found.0.is_some() {
+            found.1 = found.1.max(got.1);
+        } else {
+            found = (got.0, found.1.max(got.1));
+        }
+        for (out, lane) in vars.iter_mut().zip(&w).take(nvar) {
+            if !out.is_empty() {
+                out[start..start + n].copy_from_slice(&lane[..n]);
+            }
+        }
+        start += n;
+    }
+    found
+}
+
+/// Primitives (and the check and rate of `how`) of the task's cells from
+/// the cell-major conserved array `u`, into the task's variable slices.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn primitive_task<const D: usize>(
+    u: &[f64],
+    gamma: f64,
+    dx: &[f64; D],
+    how: Settle,
+    task: Task<'_>,
+) -> Settled {
+    let nvar = D + 2;
+    let mut cons: Lanes = [[0.0; CH]; NV_MAX];
+    let mut w: Lanes = [[0.0; CH]; NV_MAX];
+    let Task {
+        first,
+        len,
+        mut vars,
+        ..
+    } = task;
+    let mut found: Settled = (None, 0.0);
+    let mut start = 0;
+    while start < len {
+        let n = CH.min(len - start);
+        let c = first + start;
+        for (i, cell) in u[c * nvar..(c + n) * nvar].chunks_exact(nvar).enumerate() {
+            for (k, &x) in cell.iter().enumerate() {
+                cons[k][i] = x;
+            }
+        }
+        let got = settle::<D>(&cons, &mut w, n, c, gamma, dx, how);
+        if found.0.is_some() {
+            found.1 = found.1.max(got.1);
+        } else {
+            found = (got.0, found.1.max(got.1));
+        }
+        for (out, lane) in vars.iter_mut().zip(&w).take(nvar) {
+            out[start..start + n].copy_from_slice(&lane[..n]);
+        }
+        start += n;
+    }
+    found
+}
