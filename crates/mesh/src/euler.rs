@@ -266,7 +266,7 @@ impl<const D: usize> EulerState<D> {
             let o = state.offset(idx) * nv(D);
             let mut wv = [0.0; NV_MAX];
             wv[0] = w.rho;
-            wv[1..=D].copy_from_slice(&w.v);
+            wv[1..D + 1].copy_from_slice(&w.v);
             wv[D + 1] = w.p;
             let c = prim_to_cons::<D>(&wv, gamma);
             state.u[o..o + nv(D)].copy_from_slice(&c[..nv(D)]);
@@ -364,6 +364,10 @@ impl<const D: usize> EulerState<D> {
     }
 }
 
+// Loops over velocity components run over `1..D + 1`, not `1..=D`: an
+// inclusive range carries an exhaustion flag that stops LLVM from unrolling
+// it inside the flux loops, and they then do not vectorise.
+
 /// Conserved from primitive: (ρ, ρv, P/(γ−1) + ½ρ|v|²).
 #[inline(always)]
 pub(crate) fn prim_to_cons<const D: usize>(w: &Vars, gamma: f64) -> Vars {
@@ -371,7 +375,7 @@ pub(crate) fn prim_to_cons<const D: usize>(w: &Vars, gamma: f64) -> Vars {
     let rho = w[0];
     u[0] = rho;
     let mut v2 = 0.0;
-    for d in 1..=D {
+    for d in 1..D + 1 {
         u[d] = rho * w[d];
         v2 += w[d] * w[d];
     }
@@ -386,7 +390,7 @@ pub(crate) fn cons_to_prim<const D: usize>(u: &Vars, gamma: f64) -> Vars {
     let rho = u[0];
     w[0] = rho;
     let mut m2 = 0.0;
-    for d in 1..=D {
+    for d in 1..D + 1 {
         w[d] = u[d] / rho;
         m2 += u[d] * u[d];
     }
@@ -449,7 +453,7 @@ fn einfeldt<const D: usize, const A: usize>(
     let (sl, sr) = (rl.sqrt(), rr.sqrt());
     let inv = 1.0 / (sl + sr);
     let mut q2 = 0.0;
-    for e in 1..=D {
+    for e in 1..D + 1 {
         let ve = (sl * wl[e] + sr * wr[e]) * inv;
         q2 += ve * ve;
     }
@@ -507,7 +511,7 @@ fn hllc<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Var
     let rs = r * (s - vn) / (s - s_star);
     let mut us = [0.0; NV_MAX];
     us[0] = rs;
-    for e in 1..=D {
+    for e in 1..D + 1 {
         us[e] = rs * w[e];
     }
     us[1 + A] = rs * s_star;
@@ -532,7 +536,7 @@ fn exact_flux<const D: usize>(wl: &Vars, wr: &Vars, d: usize, gamma: f64) -> Res
     f[1 + d] = f1.momentum;
     f[D + 1] = f1.energy;
     let w = if f1.mass >= 0.0 { wl } else { wr };
-    for e in 1..=D {
+    for e in 1..D + 1 {
         if e != 1 + d {
             f[e] = f1.mass * w[e];
             f[D + 1] += 0.5 * f1.mass * w[e] * w[e];
@@ -1150,7 +1154,7 @@ pub(crate) fn unphysical<const D: usize>(cell: &[f64], gamma: f64) -> Option<(&'
     if !(w[D + 1] > 0.0 && w[D + 1].is_finite()) {
         return Some(("pressure", w[D + 1]));
     }
-    if let Some(k) = (1..=D).find(|&k| !c[k].is_finite()) {
+    if let Some(k) = (1..D + 1).find(|&k| !c[k].is_finite()) {
         return Some(("momentum", c[k]));
     }
     None

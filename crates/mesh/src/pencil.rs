@@ -418,24 +418,28 @@ fn settle<const D: usize>(
     how: Settle,
 ) -> Settled {
     let n = n.min(CH);
-    let mut ok = true;
-    let mut rate = 0.0_f64;
-    for i in 0..n {
-        let ui = gather::<D>(u, i);
-        let wi = cons_to_prim::<D>(&ui, gamma);
-        scatter::<D>(w, i, &wi);
-        if how.check {
-            let mut good = (wi[0] > 0.0) & wi[0].is_finite();
-            good &= (wi[D + 1] > 0.0) & wi[D + 1].is_finite();
-            for k in 1..=D {
-                good &= ui[k].is_finite();
-            }
-            ok &= good;
+    // Per-cell verdicts and rates in lanes, reduced after the loop: a
+    // reduction inside it would keep the loop from vectorising.
+    let mut good = [true; CH];
+    let mut rates = [0.0_f64; CH];
+    if how.rate {
+        for i in 0..n {
+            let ui = gather::<D>(u, i);
+            let wi = cons_to_prim::<D>(&ui, gamma);
+            scatter::<D>(w, i, &wi);
+            good[i] = physical::<D>(&ui, &wi);
+            rates[i] = signal_rate::<D>(&wi, gamma, dx);
         }
-        if how.rate {
-            rate = rate.max(signal_rate::<D>(&wi, gamma, dx));
+    } else {
+        for i in 0..n {
+            let ui = gather::<D>(u, i);
+            let wi = cons_to_prim::<D>(&ui, gamma);
+            scatter::<D>(w, i, &wi);
+            good[i] = physical::<D>(&ui, &wi);
         }
     }
+    let ok = !how.check || good[..n].iter().all(|&g| g);
+    let rate = rates[..n].iter().fold(0.0_f64, |a, &b| a.max(b));
     let mut bad = None;
     if !ok {
         bad = (0..n).find_map(|i| {
@@ -443,6 +447,18 @@ fn settle<const D: usize>(
         });
     }
     (bad, rate)
+}
+
+/// ρ > 0 and P > 0, both finite, and finite momenta (conserved `u`,
+/// primitive `w`), without branches.
+#[inline(always)]
+fn physical<const D: usize>(u: &[f64; NV_MAX], w: &[f64; NV_MAX]) -> bool {
+    let mut good = (w[0] > 0.0) & w[0].is_finite();
+    good &= (w[D + 1] > 0.0) & w[D + 1].is_finite();
+    for k in 1..D + 1 {
+        good &= u[k].is_finite();
+    }
+    good
 }
 
 /// Writes the first `n` cells of chunk lanes `u` into the cell-major slice
@@ -504,9 +520,9 @@ pub(crate) fn update_task<const D: usize>(
                     *x = -dv;
                 }
             } else {
-                let b = &base[c * nvar + v..];
-                for (i, (x, dv)) in lane[..n].iter_mut().zip(&div[..n]).enumerate() {
-                    *x = b[i * nvar] - dv;
+                let cells = base[c * nvar..(c + n) * nvar].chunks_exact(nvar);
+                for ((x, dv), cell) in lane[..n].iter_mut().zip(&div[..n]).zip(cells) {
+                    *x = cell[v] - dv;
                 }
             }
         }
