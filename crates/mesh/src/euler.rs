@@ -864,8 +864,16 @@ impl<const D: usize> Euler<D> {
         let flux_error = |(o, d, m)| riemann_error(&geom, step, o, d, m);
         // Predictor: first-order fluxes, half step, straight to primitives.
         let solver = self.scheme.riemann;
-        faces::<D>(&geom, rows, gamma, solver, Reconstruction::Constant, &work.w0, &mut work.flux)
-            .map_err(flux_error)?;
+        faces::<D>(
+            &geom,
+            rows,
+            gamma,
+            solver,
+            Reconstruction::Constant,
+            &work.w0,
+            &mut work.flux,
+        )
+        .map_err(flux_error)?;
         let coef: [f64; D] = std::array::from_fn(|d| 0.5 * dt / dx[d]);
         let how = Settle {
             check: true,
@@ -1060,9 +1068,16 @@ fn primitives<const D: usize>(
     w: &mut [f64],
     how: Settle,
 ) -> Settled {
-    run_tasks::<D, _, _, _, _>(geom, rows, None, w, &mut [], || (None, 0.0), combine, |task| {
-        primitive_task::<D>(u, gamma, dx, how, task)
-    })
+    run_tasks::<D, _, _, _, _>(
+        geom,
+        rows,
+        None,
+        w,
+        &mut [],
+        || (None, 0.0),
+        combine,
+        |task| primitive_task::<D>(u, gamma, dx, how, task),
+    )
 }
 
 /// Face fluxes of every axis from the row-interleaved primitives `w`
@@ -1137,9 +1152,29 @@ fn update<const D: usize>(
     out: &mut [f64],
     how: Settle,
 ) -> Settled {
-    run_tasks::<D, _, _, _, _>(geom, rows, None, w, out, || (None, 0.0), combine, |task| {
-        update_task::<D>(base, flux, rows, &geom.strides, coef, gamma, dx, how, false, task)
-    })
+    run_tasks::<D, _, _, _, _>(
+        geom,
+        rows,
+        None,
+        w,
+        out,
+        || (None, 0.0),
+        combine,
+        |task| {
+            update_task::<D>(
+                base,
+                flux,
+                rows,
+                &geom.strides,
+                coef,
+                gamma,
+                dx,
+                how,
+                false,
+                task,
+            )
+        },
+    )
 }
 
 /// Is the conserved cell state physical? Returns the failing quantity.
@@ -1235,8 +1270,8 @@ fn repair_all<const D: usize>(
         }
     }
     let first = bad.first().map(|&o| {
-        let (q, v) = unphysical::<D>(&out[o * nvar..(o + 1) * nvar], gamma)
-            .unwrap_or(("state", f64::NAN));
+        let (q, v) =
+            unphysical::<D>(&out[o * nvar..(o + 1) * nvar], gamma).unwrap_or(("state", f64::NAN));
         (o, q, v)
     });
     (repaired as u64, first)
@@ -1264,7 +1299,9 @@ fn repair<const D: usize>(
     c: usize,
 ) {
     let nvar = nv(D);
-    let cell = |o: usize| -> Vars { std::array::from_fn(|v| if v < nvar { w[rows.at(o, v)] } else { 0.0 }) };
+    let cell = |o: usize| -> Vars {
+        std::array::from_fn(|v| if v < nvar { w[rows.at(o, v)] } else { 0.0 })
+    };
     for d in 0..D {
         let s = geom.strides[d];
         for face in [c - s, c] {
@@ -1330,9 +1367,29 @@ impl<const D: usize> System for EulerRate<'_, D> {
         let coef: [f64; D] = std::array::from_fn(|d| 1.0 / dx[d]);
         let flux: &[Vec<f64>] = self.flux;
         // The rate may be unphysical as a state; no check here.
-        run_tasks::<D, _, _, _, _>(&geom, rows, None, &mut [], dydt, || (None, 0.0), combine, |task| {
-            update_task::<D>(&[], flux, rows, &geom.strides, coef, gamma, &dx, how, true, task)
-        });
+        run_tasks::<D, _, _, _, _>(
+            &geom,
+            rows,
+            None,
+            &mut [],
+            dydt,
+            || (None, 0.0),
+            combine,
+            |task| {
+                update_task::<D>(
+                    &[],
+                    flux,
+                    rows,
+                    &geom.strides,
+                    coef,
+                    gamma,
+                    &dx,
+                    how,
+                    true,
+                    task,
+                )
+            },
+        );
         Ok(())
     }
 }

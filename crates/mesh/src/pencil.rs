@@ -316,14 +316,7 @@ pub(crate) struct LinearRecon<S: Slope>(pub S);
 impl<S: Slope> Recon for LinearRecon<S> {
     const LINEAR: bool = true;
     #[inline(always)]
-    fn faces(
-        um: &[f64],
-        u0: &[f64],
-        u1: &[f64],
-        u2: &[f64],
-        l: &mut [f64; CH],
-        r: &mut [f64; CH],
-    ) {
+    fn faces(um: &[f64], u0: &[f64], u1: &[f64], u2: &[f64], l: &mut [f64; CH], r: &mut [f64; CH]) {
         let n = u0.len().min(CH);
         let (um, u0, u1, u2) = (&um[..n], &u0[..n], &u1[..n], &u2[..n]);
         for i in 0..n {
@@ -336,7 +329,8 @@ impl<S: Slope> Recon for LinearRecon<S> {
 /// A Riemann solver over the first `n` faces of chunk lanes: left states,
 /// right states, the fluxes out. An error names the face (its position in
 /// the chunk) and the solver's message.
-pub(crate) type ChunkSolver = fn(&Lanes, &Lanes, usize, f64, &mut Lanes) -> Result<(), (usize, String)>;
+pub(crate) type ChunkSolver =
+    fn(&Lanes, &Lanes, usize, f64, &mut Lanes) -> Result<(), (usize, String)>;
 
 /// Face fluxes along axis `d` (cell stride `s`) of the task's faces, whose
 /// lower cells are the task's cells, from the primitives `w`, into the

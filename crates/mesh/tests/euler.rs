@@ -592,3 +592,63 @@ fn a_state_and_progress_restored_mid_run_continue_bit_for_bit() {
     let e = sb.set_data(&bad).unwrap_err();
     assert!(matches!(e, MeshError::NonFiniteValue { .. }), "{e}");
 }
+
+#[test]
+fn what_a_step_caches_follows_the_state_it_was_computed_from() {
+    // The solver keeps the primitives and the CFL rate of the state its
+    // last step produced; every other state (a clone from before the step,
+    // one restored through set_data) must get the same answers as from a
+    // solver that never saw it.
+    let mesh = Mesh::<2>::new([20, 16], [-0.5; 2], [0.5; 2]).unwrap();
+    let bc = [Boundary::Outflow, Boundary::Reflecting];
+    let init = |[x, y]: [f64; 2]| Primitive {
+        rho: 1.0 + 0.2 * x,
+        v: [0.1, -0.2 * y],
+        p: if x * x + y * y < 0.02 { 5.0 } else { 0.5 },
+    };
+    // Interior bits (ghost cells hold whatever the solver's spare buffer
+    // held, which depends on its history, not on the physics).
+    let interior = |s: &EulerState<2>| -> Vec<u64> {
+        (0..mesh.cells())
+            .flat_map(|k| s.conserved(mesh.unflatten(k)))
+            .map(f64::to_bits)
+            .collect()
+    };
+    let solver = || Euler::new(mesh, GAMMA, EulerScheme::default(), bc).unwrap();
+    let mut e = solver();
+    let mut s = e.state(init).unwrap();
+    let before = s.clone();
+    let dt = e.dt(&s, 0.8).unwrap();
+    e.step(&mut s, dt).unwrap();
+    // The stepped state's Δt comes from the cache; a copy of its values
+    // restored into another state is computed afresh: same bits.
+    let cached = e.dt(&s, 0.8).unwrap();
+    let mut restored = before.clone();
+    restored.set_data(s.data()).unwrap();
+    assert_eq!(cached.to_bits(), e.dt(&restored, 0.8).unwrap().to_bits());
+    assert_eq!(
+        cached.to_bits(),
+        solver().dt(&restored, 0.8).unwrap().to_bits()
+    );
+    // The clone from before the step is not the cached state.
+    assert_eq!(
+        e.dt(&before, 0.8).unwrap().to_bits(),
+        solver().dt(&before, 0.8).unwrap().to_bits()
+    );
+    // Stepping a state the caches do not describe, then the cached one.
+    let (mut a, mut b) = (before.clone(), before.clone());
+    e.step(&mut a, dt).unwrap();
+    solver().step(&mut b, dt).unwrap();
+    assert_eq!(interior(&a), interior(&b));
+    assert_eq!(interior(&a), interior(&s));
+    let dt2 = e.dt(&s, 0.8).unwrap();
+    let mut s2 = s.clone();
+    e.step(&mut s, dt2).unwrap();
+    let mut fresh = solver();
+    fresh.step(&mut s2, dt2).unwrap();
+    assert_eq!(interior(&s), interior(&s2));
+    assert_eq!(
+        e.dt(&s, 0.8).unwrap().to_bits(),
+        fresh.dt(&s2, 0.8).unwrap().to_bits()
+    );
+}
