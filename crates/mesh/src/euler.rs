@@ -29,8 +29,9 @@ use crate::advection::{MolIntegrator, Steppers};
 use crate::limiter::{Limiter, McSlope, MinmodSlope, SuperbeeSlope, VanLeerSlope};
 use crate::mesh::{Boundary, Mesh};
 use crate::pencil::{
-    combine, face_task, fill_ghosts_rows, gather, primitive_task, run_tasks, scatter, update_task,
-    ChunkSolver, ConstantRecon, Lanes, LinearRecon, Recon, Rows, Settle, Settled, CH,
+    combine, face_task, face_task_sides, fill_ghosts_rows, gather, primitive_task, run_tasks,
+    scatter, side_values, update_task, ChunkSolver, ConstantRecon, Lanes, LinearRecon, Recon, Rows,
+    Settle, Settled, SidesSolver, CH,
 };
 use crate::stencil::Geom;
 use crate::MeshError;
@@ -436,21 +437,65 @@ fn physical_flux<const D: usize, const A: usize>(w: &Vars, u: &Vars) -> Vars {
     f
 }
 
+/// What the HLL-family solvers need of one side of a face besides its
+/// primitives W: the conserved state U = (ρ, ρv, E) from W, the sound speed
+/// c = √(γP/ρ), √ρ (for the Roe averages) and the enthalpy h = (E + P)/ρ.
+/// With piecewise-constant face states these are a cell's own, computed
+/// once per cell ([`side_aux`]) and shared by its 2D faces.
+#[derive(Clone, Copy)]
+struct Side {
+    u: Vars,
+    c: f64,
+    sqrt_rho: f64,
+    h: f64,
+}
+
+/// The per-cell values a [`Side`] adds to the primitives and momenta: E,
+/// c, √ρ, h, in that order (the layout of the predictor's auxiliary lanes).
+pub(crate) const AUX: usize = 4;
+
+/// E, c, √ρ and h of a primitive state (see [`Side`]).
+#[inline(always)]
+pub(crate) fn side_aux<const D: usize>(w: &Vars, gamma: f64) -> [f64; AUX] {
+    let e = prim_to_cons::<D>(w, gamma)[D + 1];
+    let (rho, p) = (w[0], w[D + 1]);
+    [e, (gamma * p / rho).sqrt(), rho.sqrt(), (e + p) / rho]
+}
+
+/// The [`Side`] of primitive state `w` given its [`side_aux`] values.
+#[inline(always)]
+fn side_from<const D: usize>(w: &Vars, aux: &[f64; AUX]) -> Side {
+    let mut u = [0.0; NV_MAX];
+    u[0] = w[0];
+    for d in 1..D + 1 {
+        u[d] = w[0] * w[d];
+    }
+    u[D + 1] = aux[0];
+    Side {
+        u,
+        c: aux[1],
+        sqrt_rho: aux[2],
+        h: aux[3],
+    }
+}
+
+/// The [`Side`] of primitive state `w`.
+#[inline(always)]
+fn side<const D: usize>(w: &Vars, gamma: f64) -> Side {
+    side_from::<D>(w, &side_aux::<D>(w, gamma))
+}
+
 /// Einfeldt's (1988) wave-speed bounds from the Roe averages:
 /// S_L = min(u_L − c_L, ũ − c̃), S_R = max(u_R + c_R, ũ + c̃).
 #[inline(always)]
 fn einfeldt<const D: usize, const A: usize>(
     wl: &Vars,
-    ul: &Vars,
+    l: &Side,
     wr: &Vars,
-    ur: &Vars,
+    r: &Side,
     gamma: f64,
 ) -> (f64, f64) {
-    let (rl, rr) = (wl[0], wr[0]);
-    let (pl, pr) = (wl[D + 1], wr[D + 1]);
-    let cl = (gamma * pl / rl).sqrt();
-    let cr = (gamma * pr / rr).sqrt();
-    let (sl, sr) = (rl.sqrt(), rr.sqrt());
+    let (sl, sr) = (l.sqrt_rho, r.sqrt_rho);
     let inv = 1.0 / (sl + sr);
     let mut q2 = 0.0;
     for e in 1..D + 1 {
@@ -458,11 +503,9 @@ fn einfeldt<const D: usize, const A: usize>(
         q2 += ve * ve;
     }
     let un = (sl * wl[1 + A] + sr * wr[1 + A]) * inv;
-    let hl = (ul[D + 1] + pl) / rl;
-    let hr = (ur[D + 1] + pr) / rr;
-    let h = (sl * hl + sr * hr) * inv;
+    let h = (sl * l.h + sr * r.h) * inv;
     let c = ((gamma - 1.0) * (h - 0.5 * q2)).max(0.0).sqrt();
-    ((wl[1 + A] - cl).min(un - c), (wr[1 + A] + cr).max(un + c))
+    ((wl[1 + A] - l.c).min(un - c), (wr[1 + A] + r.c).max(un + c))
 }
 
 /// The HLLE flux (Harten, Lax & van Leer 1983; Einfeldt 1988) along axis
@@ -470,12 +513,17 @@ fn einfeldt<const D: usize, const A: usize>(
 /// (S_R F_L − S_L F_R + S_L S_R (U_R − U_L))/(S_R − S_L) (Toro eq. 10.21).
 /// Every case is computed and one selected, without branches.
 #[inline(always)]
-fn hlle<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
-    let ul = prim_to_cons::<D>(wl, gamma);
-    let ur = prim_to_cons::<D>(wr, gamma);
-    let (s_l, s_r) = einfeldt::<D, A>(wl, &ul, wr, &ur, gamma);
-    let fl = physical_flux::<D, A>(wl, &ul);
-    let fr = physical_flux::<D, A>(wr, &ur);
+fn hlle_sides<const D: usize, const A: usize>(
+    wl: &Vars,
+    l: &Side,
+    wr: &Vars,
+    r: &Side,
+    gamma: f64,
+) -> Vars {
+    let (ul, ur) = (&l.u, &r.u);
+    let (s_l, s_r) = einfeldt::<D, A>(wl, l, wr, r, gamma);
+    let fl = physical_flux::<D, A>(wl, ul);
+    let fr = physical_flux::<D, A>(wr, ur);
     let inv = 1.0 / (s_r - s_l);
     let mut f = [0.0; NV_MAX];
     for k in 0..nv(D) {
@@ -485,16 +533,27 @@ fn hlle<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Var
     f
 }
 
+/// [`hlle_sides`] from the primitive states alone.
+#[inline(always)]
+fn hlle<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
+    hlle_sides::<D, A>(wl, &side::<D>(wl, gamma), wr, &side::<D>(wr, gamma), gamma)
+}
+
 /// The HLLC flux (Toro, Spruce & Speares 1994; Toro 2009 §10.4) along axis
 /// `A` with Einfeldt's bounds: F_L if S_L ≥ 0, F_R if S_R ≤ 0, else the
 /// star flux F_K + S_K (U*_K − U_K) of the side K of the contact S*. The
 /// side is selected first (K = L when S_L ≥ 0, or S_R > 0 and S* ≥ 0),
 /// then its flux and star state computed once, without branches.
 #[inline(always)]
-fn hllc<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
-    let ul = prim_to_cons::<D>(wl, gamma);
-    let ur = prim_to_cons::<D>(wr, gamma);
-    let (s_l, s_r) = einfeldt::<D, A>(wl, &ul, wr, &ur, gamma);
+fn hllc_sides<const D: usize, const A: usize>(
+    wl: &Vars,
+    l: &Side,
+    wr: &Vars,
+    r: &Side,
+    gamma: f64,
+) -> Vars {
+    let (ul, ur) = (&l.u, &r.u);
+    let (s_l, s_r) = einfeldt::<D, A>(wl, l, wr, r, gamma);
     let (rl, rr) = (wl[0], wr[0]);
     let (vl, vr) = (wl[1 + A], wr[1 + A]);
     let (pl, pr) = (wl[D + 1], wr[D + 1]);
@@ -503,7 +562,7 @@ fn hllc<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Var
         / (rl * (s_l - vl) - rr * (s_r - vr));
     let left = (s_l >= 0.0) | (!(s_r <= 0.0) & (s_star >= 0.0));
     let w = pick_vars(left, wl, wr);
-    let u = pick_vars(left, &ul, &ur);
+    let u = pick_vars(left, ul, ur);
     let s = pick(left, s_l, s_r);
     let f = physical_flux::<D, A>(&w, &u);
     // Star state of side K, Toro eq. 10.39.
@@ -522,6 +581,12 @@ fn hllc<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Var
         out[k] = pick(outside, f[k], f[k] + s * (us[k] - u[k]));
     }
     out
+}
+
+/// [`hllc_sides`] from the primitive states alone.
+#[inline(always)]
+fn hllc<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
+    hllc_sides::<D, A>(wl, &side::<D>(wl, gamma), wr, &side::<D>(wr, gamma), gamma)
 }
 
 /// The exact solver's flux along axis `d` (Godunov 1959, hydrokit-exact):
@@ -603,6 +668,52 @@ fn exact_chunk<const D: usize, const A: usize>(
     Ok(())
 }
 
+/// An HLL-family solver over a chunk of faces whose states are cells
+/// (piecewise constant), with the cells' [`side_aux`] values in `la`, `ra`
+/// (E, c, √ρ, h): the predictor's faces, which then compute no square root
+/// or division per side.
+fn sides_chunk<const D: usize, const A: usize, const HLLC: bool>(
+    l: &[&[f64]; NV_MAX],
+    la: &[&[f64]; AUX],
+    r: &[&[f64]; NV_MAX],
+    ra: &[&[f64]; AUX],
+    n: usize,
+    gamma: f64,
+    out: &mut Lanes,
+) {
+    let n = n.min(CH);
+    // Every slice cut to n here, so the loop below needs no bounds checks.
+    let (l, r) = (l.map(|x| &x[..n]), r.map(|x| &x[..n]));
+    let (la, ra) = (la.map(|x| &x[..n]), ra.map(|x| &x[..n]));
+    for i in 0..n {
+        let wl: Vars = std::array::from_fn(|k| l[k][i]);
+        let wr: Vars = std::array::from_fn(|k| r[k][i]);
+        let al: [f64; AUX] = std::array::from_fn(|k| la[k][i]);
+        let ar: [f64; AUX] = std::array::from_fn(|k| ra[k][i]);
+        let (sl, sr) = (side_from::<D>(&wl, &al), side_from::<D>(&wr, &ar));
+        let f = if HLLC {
+            hllc_sides::<D, A>(&wl, &sl, &wr, &sr, gamma)
+        } else {
+            hlle_sides::<D, A>(&wl, &sl, &wr, &sr, gamma)
+        };
+        scatter::<D>(out, i, &f);
+    }
+}
+
+/// The side solver of `solver` along axis `d` (None for the exact solver,
+/// which takes the general path).
+fn sides_solver<const D: usize>(solver: RiemannSolver, d: usize) -> Option<SidesSolver> {
+    Some(match (solver, d) {
+        (RiemannSolver::Hllc, 0) => sides_chunk::<D, 0, true>,
+        (RiemannSolver::Hllc, 1) => sides_chunk::<D, 1, true>,
+        (RiemannSolver::Hllc, _) => sides_chunk::<D, 2, true>,
+        (RiemannSolver::Hlle, 0) => sides_chunk::<D, 0, false>,
+        (RiemannSolver::Hlle, 1) => sides_chunk::<D, 1, false>,
+        (RiemannSolver::Hlle, _) => sides_chunk::<D, 2, false>,
+        (RiemannSolver::Exact, _) => return None,
+    })
+}
+
 /// The chunk solver of `solver` along axis `d`, chosen once per pass.
 fn chunk_solver<const D: usize>(solver: RiemannSolver, d: usize) -> ChunkSolver {
     match (solver, d) {
@@ -642,6 +753,9 @@ struct Work {
     wh: Vec<f64>,
     /// Primitives of the new state, from the corrector's update.
     wn: Vec<f64>,
+    /// The start state's side values E, c, √ρ, h per cell (row-interleaved)
+    /// for the predictor's faces.
+    aux: Vec<f64>,
     /// Face fluxes per axis (row-interleaved, by the cell below the face).
     flux: Vec<Vec<f64>>,
     /// The new conserved state.
@@ -863,17 +977,24 @@ impl<const D: usize> Euler<D> {
         fill_ghosts_rows::<D>(&mut work.w0, &geom, rows, &self.boundaries);
         let flux_error = |(o, d, m)| riemann_error(&geom, step, o, d, m);
         // Predictor: first-order fluxes, half step, straight to primitives.
+        // The face states are cells, so an HLL-family solver takes each
+        // cell's E, c, √ρ, h computed once rather than per face.
         let solver = self.scheme.riemann;
-        faces::<D>(
-            &geom,
-            rows,
-            gamma,
-            solver,
-            Reconstruction::Constant,
-            &work.w0,
-            &mut work.flux,
-        )
-        .map_err(flux_error)?;
+        if sides_solver::<D>(solver, 0).is_some() {
+            side_values::<D>(&work.w0, rows, gamma, &mut work.aux);
+            sides_faces::<D>(
+                &geom,
+                rows,
+                gamma,
+                solver,
+                (&work.w0, &work.aux),
+                &mut work.flux,
+            );
+        } else {
+            let recon = Reconstruction::Constant;
+            faces::<D>(&geom, rows, gamma, solver, recon, &work.w0, &mut work.flux)
+                .map_err(flux_error)?;
+        }
         let coef: [f64; D] = std::array::from_fn(|d| 0.5 * dt / dx[d]);
         let how = Settle {
             check: true,
@@ -1105,6 +1226,34 @@ fn faces<const D: usize>(
         Reconstruction::Linear(Limiter::Superbee) => {
             faces_with::<D, LinearRecon<SuperbeeSlope>>(args, flux)
         }
+    }
+}
+
+/// [`faces`] for piecewise-constant states with an HLL-family solver and
+/// the cells' side values `aux` (see [`side_values`]).
+fn sides_faces<const D: usize>(
+    geom: &Geom<D>,
+    rows: Rows,
+    gamma: f64,
+    solver: RiemannSolver,
+    (w, aux): (&[f64], &[f64]),
+    flux: &mut [Vec<f64>],
+) {
+    for (d, fd) in flux.iter_mut().enumerate() {
+        let s = geom.strides[d];
+        let Some(solve) = sides_solver::<D>(solver, d) else {
+            return;
+        };
+        run_tasks::<D, _, _, _, _>(
+            geom,
+            rows,
+            Some(d),
+            fd,
+            &mut [],
+            || (),
+            |(), ()| (),
+            |task| face_task_sides::<D>((w, aux), rows, s, gamma, solve, task),
+        );
     }
 }
 

@@ -20,7 +20,7 @@
 
 use rayon::prelude::*;
 
-use crate::euler::{cons_to_prim, signal_rate, NV_MAX};
+use crate::euler::{cons_to_prim, side_aux, signal_rate, AUX, NV_MAX};
 use crate::limiter::Slope;
 use crate::mesh::{ghost_sources, Boundary};
 use crate::stencil::Geom;
@@ -31,6 +31,9 @@ pub(crate) const CH: usize = 64;
 
 /// Structure-of-arrays lanes of one chunk: variable-major.
 pub(crate) type Lanes = [[f64; CH]; NV_MAX];
+
+/// Lanes of the per-cell side values E, c, √ρ, h of the predictor's faces.
+pub(crate) type AuxLanes = [[f64; CH]; AUX];
 
 /// Cells per parallel task along x in 1-D (each row is a task in 2-D and
 /// 3-D).
@@ -292,6 +295,12 @@ pub(crate) trait Recon: Copy + Send + Sync {
     /// Left and right states of `n` faces of one variable from the cells
     /// c − s, c, c + s, c + 2s (`um` and `u2` are empty when not LINEAR).
     fn faces(um: &[f64], u0: &[f64], u1: &[f64], u2: &[f64], l: &mut [f64; CH], r: &mut [f64; CH]);
+
+    /// [`Recon::faces`] along x, where the faces' cells are consecutive:
+    /// `u` holds the n + 3 cells c − 1 … c + n + 1 of n faces, so each
+    /// cell's limited slope is computed once for its two faces (the same
+    /// arguments, so the same bits as [`Recon::faces`]).
+    fn faces_x(u: &[f64], l: &mut [f64; CH], r: &mut [f64; CH]);
 }
 
 /// Piecewise constant: the face states are the cell values.
@@ -305,6 +314,12 @@ impl Recon for ConstantRecon {
         let n = u0.len();
         l[..n].copy_from_slice(u0);
         r[..n].copy_from_slice(u1);
+    }
+    #[inline(always)]
+    fn faces_x(u: &[f64], l: &mut [f64; CH], r: &mut [f64; CH]) {
+        let n = u.len() - 3;
+        l[..n].copy_from_slice(&u[1..n + 1]);
+        r[..n].copy_from_slice(&u[2..n + 2]);
     }
 }
 
@@ -322,6 +337,20 @@ impl<S: Slope> Recon for LinearRecon<S> {
         for i in 0..n {
             l[i] = u0[i] + 0.5 * S::slope(u0[i] - um[i], u1[i] - u0[i]);
             r[i] = u1[i] - 0.5 * S::slope(u1[i] - u0[i], u2[i] - u1[i]);
+        }
+    }
+    #[inline(always)]
+    fn faces_x(u: &[f64], l: &mut [f64; CH], r: &mut [f64; CH]) {
+        let n = (u.len() - 3).min(CH);
+        let u = &u[..n + 3];
+        // Slopes of the cells c … c + n.
+        let mut d = [0.0_f64; CH + 1];
+        for i in 0..n + 1 {
+            d[i] = S::slope(u[i + 1] - u[i], u[i + 2] - u[i + 1]);
+        }
+        for i in 0..n {
+            l[i] = u[i + 1] + 0.5 * d[i];
+            r[i] = u[i + 2] - 0.5 * d[i + 1];
         }
     }
 }
@@ -357,6 +386,10 @@ pub(crate) fn face_task<const D: usize, R: Recon>(
         let n = CH.min(len - start);
         let c = first + start;
         for v in 0..D + 2 {
+            if s == 1 && R::LINEAR {
+                R::faces_x(rows.run(w, c - 1, v, n + 3), &mut l[v], &mut r[v]);
+                continue;
+            }
             let u0 = rows.run(w, c, v, n);
             let u1 = rows.run(w, c + s, v, n);
             let (um, u2) = if R::LINEAR {
@@ -373,6 +406,98 @@ pub(crate) fn face_task<const D: usize, R: Recon>(
         start += n;
     }
     Ok(())
+}
+
+/// An HLL-family solver over the first `n` faces of a chunk whose face
+/// states are cells, read in place: their primitives and side values
+/// (E, c, √ρ, h) left and right, each variable a slice of `n` values (the
+/// unused variables repeat the density); the fluxes out. It cannot fail.
+pub(crate) type SidesSolver = fn(
+    &[&[f64]; NV_MAX],
+    &[&[f64]; AUX],
+    &[&[f64]; NV_MAX],
+    &[&[f64]; AUX],
+    usize,
+    f64,
+    &mut Lanes,
+);
+
+/// [`face_task`] for piecewise-constant face states with the cells' side
+/// values `aux` (row-interleaved, [`AUX`] variables, every stored cell):
+/// the solver reads both in place, without staging copies.
+pub(crate) fn face_task_sides<const D: usize>(
+    (w, aux): (&[f64], &[f64]),
+    rows: Rows,
+    s: usize,
+    gamma: f64,
+    solve: SidesSolver,
+    task: Task<'_>,
+) {
+    let aux_rows = Rows {
+        nx: rows.nx,
+        nvar: AUX,
+    };
+    let mut f: Lanes = [[0.0; CH]; NV_MAX];
+    let Task {
+        first,
+        len,
+        mut vars,
+        ..
+    } = task;
+    let mut start = 0;
+    while start < len {
+        let n = CH.min(len - start);
+        let c = first + start;
+        let at = |c: usize| -> [&[f64]; NV_MAX] {
+            std::array::from_fn(|v| rows.run(w, c, v.min(D + 1), n))
+        };
+        let aux_at =
+            |c: usize| -> [&[f64]; AUX] { std::array::from_fn(|k| aux_rows.run(aux, c, k, n)) };
+        solve(
+            &at(c),
+            &aux_at(c),
+            &at(c + s),
+            &aux_at(c + s),
+            n,
+            gamma,
+            &mut f,
+        );
+        for (out, lane) in vars.iter_mut().zip(&f).take(D + 2) {
+            out[start..start + n].copy_from_slice(&lane[..n]);
+        }
+        start += n;
+    }
+}
+
+/// The side values E, c, √ρ, h ([`side_aux`]) of every stored cell of the
+/// primitives `w` into `aux` (row-interleaved, [`AUX`] variables), in
+/// parallel over rows.
+pub(crate) fn side_values<const D: usize>(w: &[f64], rows: Rows, gamma: f64, aux: &mut Vec<f64>) {
+    let nx = rows.nx;
+    aux.resize(w.len() / rows.nvar * AUX, 0.0);
+    aux.par_chunks_mut(AUX * nx)
+        .zip(w.par_chunks(rows.row_len()))
+        .for_each(|(a, row)| {
+            let mut lw: Lanes = [[0.0; CH]; NV_MAX];
+            let mut la: AuxLanes = [[0.0; CH]; AUX];
+            let mut start = 0;
+            while start < nx {
+                let n = CH.min(nx - start);
+                for v in 0..D + 2 {
+                    lw[v][..n].copy_from_slice(&row[v * nx + start..v * nx + start + n]);
+                }
+                for i in 0..n {
+                    let x = side_aux::<D>(&gather::<D>(&lw, i), gamma);
+                    for k in 0..AUX {
+                        la[k][i] = x[k];
+                    }
+                }
+                for k in 0..AUX {
+                    a[k * nx + start..k * nx + start + n].copy_from_slice(&la[k][..n]);
+                }
+                start += n;
+            }
+        });
 }
 
 /// What an update pass finds: the first non-physical cell (storage offset,
@@ -488,6 +613,7 @@ pub(crate) fn update_task<const D: usize>(
     let nvar = D + 2;
     let mut u: Lanes = [[0.0; CH]; NV_MAX];
     let mut w: Lanes = [[0.0; CH]; NV_MAX];
+    let mut div = [0.0_f64; CH];
     let Task {
         first,
         len,
@@ -500,13 +626,21 @@ pub(crate) fn update_task<const D: usize>(
         let n = CH.min(len - start);
         let c = first + start;
         for (v, lane) in u.iter_mut().enumerate().take(nvar) {
-            let mut div = [0.0_f64; CH];
+            // Σ_d in axis order from 0.0 (which turns a −0 first term into
+            // +0, as a sum started at zero does).
             for d in 0..D {
                 let hi = rows.run(&flux[d], c, v, n);
                 let lo = rows.run(&flux[d], c - strides[d], v, n);
                 let k = coef[d];
-                for ((acc, a), b) in div[..n].iter_mut().zip(hi).zip(lo) {
-                    *acc += k * (a - b);
+                let terms = div[..n].iter_mut().zip(hi).zip(lo);
+                if d == 0 {
+                    for ((acc, a), b) in terms {
+                        *acc = 0.0 + k * (a - b);
+                    }
+                } else {
+                    for ((acc, a), b) in terms {
+                        *acc += k * (a - b);
+                    }
                 }
             }
             if negate {
