@@ -620,9 +620,9 @@ fn hlle_flux<const D: usize>(wl: &Vars, wr: &Vars, d: usize, gamma: f64) -> Vars
     }
 }
 
-/// HLLC over a chunk of faces along axis `A`: a loop without branches or
-/// bounds checks, which the compiler vectorises.
-fn hllc_chunk<const D: usize, const A: usize>(
+/// HLLC (or, with `HLLC` false, HLLE) over a chunk of faces along axis `A`:
+/// a loop without branches or bounds checks, which the compiler vectorises.
+fn hll_chunk<const D: usize, const A: usize, const HLLC: bool>(
     l: &Lanes,
     r: &Lanes,
     n: usize,
@@ -630,22 +630,12 @@ fn hllc_chunk<const D: usize, const A: usize>(
     out: &mut Lanes,
 ) -> Result<(), (usize, String)> {
     for i in 0..n.min(CH) {
-        let f = hllc::<D, A>(&gather::<D>(l, i), &gather::<D>(r, i), gamma);
-        scatter::<D>(out, i, &f);
-    }
-    Ok(())
-}
-
-/// HLLE over a chunk of faces along axis `A` (as [`hllc_chunk`]).
-fn hlle_chunk<const D: usize, const A: usize>(
-    l: &Lanes,
-    r: &Lanes,
-    n: usize,
-    gamma: f64,
-    out: &mut Lanes,
-) -> Result<(), (usize, String)> {
-    for i in 0..n.min(CH) {
-        let f = hlle::<D, A>(&gather::<D>(l, i), &gather::<D>(r, i), gamma);
+        let (wl, wr) = (gather::<D>(l, i), gather::<D>(r, i));
+        let f = if HLLC {
+            hllc::<D, A>(&wl, &wr, gamma)
+        } else {
+            hlle::<D, A>(&wl, &wr, gamma)
+        };
         scatter::<D>(out, i, &f);
     }
     Ok(())
@@ -717,12 +707,12 @@ fn sides_solver<const D: usize>(solver: RiemannSolver, d: usize) -> Option<Sides
 /// The chunk solver of `solver` along axis `d`, chosen once per pass.
 fn chunk_solver<const D: usize>(solver: RiemannSolver, d: usize) -> ChunkSolver {
     match (solver, d) {
-        (RiemannSolver::Hllc, 0) => hllc_chunk::<D, 0>,
-        (RiemannSolver::Hllc, 1) => hllc_chunk::<D, 1>,
-        (RiemannSolver::Hllc, _) => hllc_chunk::<D, 2>,
-        (RiemannSolver::Hlle, 0) => hlle_chunk::<D, 0>,
-        (RiemannSolver::Hlle, 1) => hlle_chunk::<D, 1>,
-        (RiemannSolver::Hlle, _) => hlle_chunk::<D, 2>,
+        (RiemannSolver::Hllc, 0) => hll_chunk::<D, 0, true>,
+        (RiemannSolver::Hllc, 1) => hll_chunk::<D, 1, true>,
+        (RiemannSolver::Hllc, _) => hll_chunk::<D, 2, true>,
+        (RiemannSolver::Hlle, 0) => hll_chunk::<D, 0, false>,
+        (RiemannSolver::Hlle, 1) => hll_chunk::<D, 1, false>,
+        (RiemannSolver::Hlle, _) => hll_chunk::<D, 2, false>,
         (RiemannSolver::Exact, 0) => exact_chunk::<D, 0>,
         (RiemannSolver::Exact, 1) => exact_chunk::<D, 1>,
         (RiemannSolver::Exact, _) => exact_chunk::<D, 2>,

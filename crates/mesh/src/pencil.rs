@@ -374,17 +374,7 @@ pub(crate) fn face_task<const D: usize, R: Recon>(
 ) -> Result<(), (usize, String)> {
     let mut l: Lanes = [[0.0; CH]; NV_MAX];
     let mut r: Lanes = [[0.0; CH]; NV_MAX];
-    let mut f: Lanes = [[0.0; CH]; NV_MAX];
-    let Task {
-        first,
-        len,
-        mut vars,
-        ..
-    } = task;
-    let mut start = 0;
-    while start < len {
-        let n = CH.min(len - start);
-        let c = first + start;
+    face_chunks::<D, _>(task, |c, n, f| {
         for v in 0..D + 2 {
             if s == 1 && R::LINEAR {
                 R::faces_x(rows.run(w, c - 1, v, n + 3), &mut l[v], &mut r[v]);
@@ -399,7 +389,29 @@ pub(crate) fn face_task<const D: usize, R: Recon>(
             };
             R::faces(um, u0, u1, u2, &mut l[v], &mut r[v]);
         }
-        solve(&l, &r, n, gamma, &mut f).map_err(|(i, m)| (c + i, m))?;
+        solve(&l, &r, n, gamma, f).map_err(|(i, m)| (c + i, m))
+    })
+}
+
+/// The chunk loop of a face pass: `fluxes(c, n, f)` fills the fluxes of
+/// the n faces from lower cell c into `f`, which go to the task's variable
+/// slices; stops at the first error.
+#[inline(always)]
+fn face_chunks<const D: usize, E>(
+    task: Task<'_>,
+    mut fluxes: impl FnMut(usize, usize, &mut Lanes) -> Result<(), E>,
+) -> Result<(), E> {
+    let mut f: Lanes = [[0.0; CH]; NV_MAX];
+    let Task {
+        first,
+        len,
+        mut vars,
+        ..
+    } = task;
+    let mut start = 0;
+    while start < len {
+        let n = CH.min(len - start);
+        fluxes(first + start, n, &mut f)?;
         for (out, lane) in vars.iter_mut().zip(&f).take(D + 2) {
             out[start..start + n].copy_from_slice(&lane[..n]);
         }
@@ -437,36 +449,16 @@ pub(crate) fn face_task_sides<const D: usize>(
         nx: rows.nx,
         nvar: AUX,
     };
-    let mut f: Lanes = [[0.0; CH]; NV_MAX];
-    let Task {
-        first,
-        len,
-        mut vars,
-        ..
-    } = task;
-    let mut start = 0;
-    while start < len {
-        let n = CH.min(len - start);
-        let c = first + start;
+    let result: Result<(), std::convert::Infallible> = face_chunks::<D, _>(task, |c, n, f| {
         let at = |c: usize| -> [&[f64]; NV_MAX] {
             std::array::from_fn(|v| rows.run(w, c, v.min(D + 1), n))
         };
         let aux_at =
             |c: usize| -> [&[f64]; AUX] { std::array::from_fn(|k| aux_rows.run(aux, c, k, n)) };
-        solve(
-            &at(c),
-            &aux_at(c),
-            &at(c + s),
-            &aux_at(c + s),
-            n,
-            gamma,
-            &mut f,
-        );
-        for (out, lane) in vars.iter_mut().zip(&f).take(D + 2) {
-            out[start..start + n].copy_from_slice(&lane[..n]);
-        }
-        start += n;
-    }
+        solve(&at(c), &aux_at(c), &at(c + s), &aux_at(c + s), n, gamma, f);
+        Ok(())
+    });
+    let Ok(()) = result;
 }
 
 /// The side values E, c, √ρ, h ([`side_aux`]) of every stored cell of the
