@@ -29,9 +29,9 @@ use crate::advection::{MolIntegrator, Steppers};
 use crate::limiter::{Limiter, McSlope, MinmodSlope, SuperbeeSlope, VanLeerSlope};
 use crate::mesh::{Boundary, Mesh};
 use crate::pencil::{
-    combine, face_task, face_task_sides, fill_ghosts_rows, gather, primitive_task, run_tasks,
-    scatter, side_values, update_task, ChunkSolver, ConstantRecon, Lanes, LinearRecon, Recon, Rows,
-    Settle, Settled, SidesSolver, CH,
+    combine, earliest, face_task, face_task_sides, fill_ghosts_rows, gather, primitive_task,
+    run_tasks, scatter, side_values, update_task, ChunkSolver, ConstantRecon, Lanes, LinearRecon,
+    Recon, Rows, Settle, Settled, SidesSolver, CH,
 };
 use crate::stencil::Geom;
 use crate::MeshError;
@@ -533,12 +533,6 @@ fn hlle_sides<const D: usize, const A: usize>(
     f
 }
 
-/// [`hlle_sides`] from the primitive states alone.
-#[inline(always)]
-fn hlle<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
-    hlle_sides::<D, A>(wl, &side::<D>(wl, gamma), wr, &side::<D>(wr, gamma), gamma)
-}
-
 /// The HLLC flux (Toro, Spruce & Speares 1994; Toro 2009 §10.4) along axis
 /// `A` with Einfeldt's bounds: F_L if S_L ≥ 0, F_R if S_R ≤ 0, else the
 /// star flux F_K + S_K (U*_K − U_K) of the side K of the contact S*. The
@@ -583,10 +577,26 @@ fn hllc_sides<const D: usize, const A: usize>(
     out
 }
 
-/// [`hllc_sides`] from the primitive states alone.
+/// HLLC (or, with `HLLC` false, HLLE) along axis `A` given both sides.
 #[inline(always)]
-fn hllc<const D: usize, const A: usize>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
-    hllc_sides::<D, A>(wl, &side::<D>(wl, gamma), wr, &side::<D>(wr, gamma), gamma)
+fn hll_sides<const D: usize, const A: usize, const HLLC: bool>(
+    wl: &Vars,
+    l: &Side,
+    wr: &Vars,
+    r: &Side,
+    gamma: f64,
+) -> Vars {
+    if HLLC {
+        hllc_sides::<D, A>(wl, l, wr, r, gamma)
+    } else {
+        hlle_sides::<D, A>(wl, l, wr, r, gamma)
+    }
+}
+
+/// [`hll_sides`] from the primitive states alone.
+#[inline(always)]
+fn hll<const D: usize, const A: usize, const HLLC: bool>(wl: &Vars, wr: &Vars, gamma: f64) -> Vars {
+    hll_sides::<D, A, HLLC>(wl, &side::<D>(wl, gamma), wr, &side::<D>(wr, gamma), gamma)
 }
 
 /// The exact solver's flux along axis `d` (Godunov 1959, hydrokit-exact):
@@ -614,9 +624,9 @@ fn exact_flux<const D: usize>(wl: &Vars, wr: &Vars, d: usize, gamma: f64) -> Res
 /// fallback's repairs).
 fn hlle_flux<const D: usize>(wl: &Vars, wr: &Vars, d: usize, gamma: f64) -> Vars {
     match d {
-        0 => hlle::<D, 0>(wl, wr, gamma),
-        1 => hlle::<D, 1>(wl, wr, gamma),
-        _ => hlle::<D, 2>(wl, wr, gamma),
+        0 => hll::<D, 0, false>(wl, wr, gamma),
+        1 => hll::<D, 1, false>(wl, wr, gamma),
+        _ => hll::<D, 2, false>(wl, wr, gamma),
     }
 }
 
@@ -630,12 +640,7 @@ fn hll_chunk<const D: usize, const A: usize, const HLLC: bool>(
     out: &mut Lanes,
 ) -> Result<(), (usize, String)> {
     for i in 0..n.min(CH) {
-        let (wl, wr) = (gather::<D>(l, i), gather::<D>(r, i));
-        let f = if HLLC {
-            hllc::<D, A>(&wl, &wr, gamma)
-        } else {
-            hlle::<D, A>(&wl, &wr, gamma)
-        };
+        let f = hll::<D, A, HLLC>(&gather::<D>(l, i), &gather::<D>(r, i), gamma);
         scatter::<D>(out, i, &f);
     }
     Ok(())
@@ -681,11 +686,7 @@ fn sides_chunk<const D: usize, const A: usize, const HLLC: bool>(
         let al: [f64; AUX] = std::array::from_fn(|k| la[k][i]);
         let ar: [f64; AUX] = std::array::from_fn(|k| ra[k][i]);
         let (sl, sr) = (side_from::<D>(&wl, &al), side_from::<D>(&wr, &ar));
-        let f = if HLLC {
-            hllc_sides::<D, A>(&wl, &sl, &wr, &sr, gamma)
-        } else {
-            hlle_sides::<D, A>(&wl, &sl, &wr, &sr, gamma)
-        };
+        let f = hll_sides::<D, A, HLLC>(&wl, &sl, &wr, &sr, gamma);
         scatter::<D>(out, i, &f);
     }
 }
@@ -1263,11 +1264,7 @@ fn faces_with<const D: usize, R: Recon>(
             fd,
             &mut [],
             || None,
-            |a: Option<(usize, String)>, b| match (a, b) {
-                (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
-                (x, None) => x,
-                (None, y) => y,
-            },
+            |a, b| earliest(a, b, |x: &(usize, String)| x.0),
             |task| face_task::<D, R>(w, rows, s, gamma, solve, task).err(),
         );
         if let Some((c, m)) = failed {

@@ -499,12 +499,17 @@ pub(crate) type Settled = (Option<(usize, &'static str, f64)>, f64);
 /// Combines two [`Settled`]: the smaller offset, the larger rate (both
 /// exact, so the order of combination does not matter).
 pub(crate) fn combine(a: Settled, b: Settled) -> Settled {
-    let bad = match (a.0, b.0) {
-        (Some(x), Some(y)) => Some(if x.0 <= y.0 { x } else { y }),
+    (earliest(a.0, b.0, |x| x.0), a.1.max(b.1))
+}
+
+/// Of two optional findings, the one at the smaller storage offset `at`
+/// (the first in x-fastest order, whatever order the tasks ran in).
+pub(crate) fn earliest<T>(a: Option<T>, b: Option<T>, at: impl Fn(&T) -> usize) -> Option<T> {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(if at(&x) <= at(&y) { x } else { y }),
         (x, None) => x,
         (None, y) => y,
-    };
-    (bad, a.1.max(b.1))
+    }
 }
 
 /// What a conserved chunk turns into.
@@ -570,6 +575,24 @@ fn physical<const D: usize>(u: &[f64; NV_MAX], w: &[f64; NV_MAX]) -> bool {
         good &= u[k].is_finite();
     }
     good
+}
+
+/// [`settle`] of the conserved chunk `u` (n cells from storage offset c,
+/// at position `start` of the task), its primitives stored in the task's
+/// variable slices `vars`.
+#[inline(always)]
+fn settle_into<const D: usize>(
+    u: &Lanes,
+    w: &mut Lanes,
+    (c, start, n): (usize, usize, usize),
+    (gamma, dx, how): (f64, &[f64; D], Settle),
+    vars: &mut [&mut [f64]; NV_MAX],
+) -> Settled {
+    let got = settle::<D>(u, w, n, c, gamma, dx, how);
+    for (out, lane) in vars.iter_mut().zip(w.iter()).take(D + 2) {
+        out[start..start + n].copy_from_slice(&lane[..n]);
+    }
+    got
 }
 
 /// Writes the first `n` cells of chunk lanes `u` into the cell-major slice
@@ -653,18 +676,10 @@ pub(crate) fn update_task<const D: usize>(
             start += n;
             continue;
         }
-        let got = settle::<D>(&u, &mut w, n, c, gamma, dx, how);
-        // The first bad cell of the task is in its first bad chunk.
-        if found.0.is_some() {
-            found.1 = found.1.max(got.1);
-        } else {
-            found = (got.0, found.1.max(got.1));
-        }
-        for (out, lane) in vars.iter_mut().zip(&w).take(nvar) {
-            if !out.is_empty() {
-                out[start..start + n].copy_from_slice(&lane[..n]);
-            }
-        }
+        found = combine(
+            found,
+            settle_into::<D>(&u, &mut w, (c, start, n), (gamma, dx, how), &mut vars),
+        );
         start += n;
     }
     found
@@ -699,15 +714,10 @@ pub(crate) fn primitive_task<const D: usize>(
                 cons[k][i] = x;
             }
         }
-        let got = settle::<D>(&cons, &mut w, n, c, gamma, dx, how);
-        if found.0.is_some() {
-            found.1 = found.1.max(got.1);
-        } else {
-            found = (got.0, found.1.max(got.1));
-        }
-        for (out, lane) in vars.iter_mut().zip(&w).take(nvar) {
-            out[start..start + n].copy_from_slice(&lane[..n]);
-        }
+        found = combine(
+            found,
+            settle_into::<D>(&cons, &mut w, (c, start, n), (gamma, dx, how), &mut vars),
+        );
         start += n;
     }
     found
