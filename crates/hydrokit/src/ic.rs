@@ -14,12 +14,14 @@
 //! spacing makes the density jump (Price 2012, §5.1), so no particle
 //! carries a mass discontinuity.
 
+use crate::input::{file_format, read_particles, InputError, InputFormat, Thermal};
 use crate::scene::{Initial, Lattice, TubeState};
 use hydrokit_exact::gresho::GreshoChan;
 use hydrokit_grid::SimBox;
 use hydrokit_kernel::Kernel;
 use hydrokit_sph::{glass_tile_side, relax_glass, tile_glass, GlassConfig};
 use nalgebra::SVector;
+use std::path::Path;
 
 /// Particle positions, velocities, masses and the intended density and
 /// pressure per particle (from which the thermal variable is set), with
@@ -327,7 +329,132 @@ pub fn particles<K: Kernel<D>, const D: usize>(
         Initial::Advection { .. } | Initial::HeatDiffusion { .. } => {
             Err("advection and heat diffusion are mesh scenes".into())
         }
+        Initial::File { .. } => Err("file initial conditions are read by file_particles".into()),
     }
+}
+
+/// Particles read from a file, with what the built-in generators do not
+/// give: the thermal variable as the file has it (converted by the
+/// pipeline once it knows the SPH density) and the file's particle IDs.
+#[derive(Debug, Clone)]
+pub struct FileParticles<const D: usize> {
+    /// Positions, velocities, masses, smoothing lengths and box (the
+    /// intended density and pressure are empty).
+    pub setup: ParticleSetup<D>,
+    /// The thermal variable per particle.
+    pub thermal: Thermal,
+    /// The file's particle IDs, if it has them.
+    pub ids: Option<Vec<u64>>,
+}
+
+/// Reads `initial = { generator = "file", ... }` for a `D`-D SPH scene.
+///
+/// The box is the scene's `box`, else the file's `BoxSize`; it is periodic
+/// as the scene's `periodic` says, else as the file says, else whenever a
+/// box is known. A particle outside a periodic box [0, L) is an error
+/// naming its row. Without smoothing lengths in the file, each particle's
+/// first guess is η (V/N)^(1/d) over the box's volume (the particles'
+/// bounding box when open), which the h–ρ iteration then converges.
+/// `swift_h_per_h` converts an HDF5 file's SWIFT smoothing lengths.
+pub fn file_particles<const D: usize>(
+    initial: &Initial,
+    eta: f64,
+    swift_h_per_h: f64,
+) -> Result<FileParticles<D>, String> {
+    let Initial::File {
+        path,
+        format,
+        box_size,
+        periodic,
+        ..
+    } = initial
+    else {
+        return Err("not a file generator".into());
+    };
+    let path = Path::new(path);
+    let kind = file_format(path, *format).map_err(|e| e.to_string())?;
+    let data = read_particles(path, kind, D, swift_h_per_h).map_err(|e| e.to_string())?;
+    let n = data.len();
+    let from_file = box_size.is_none() && data.box_size.is_some();
+    let lengths = box_size.clone().or(data.box_size.clone());
+    let periodic = periodic.or(data.periodic).unwrap_or(lengths.is_some());
+    let x: Vec<SVector<f64, D>> = (0..n)
+        .map(|k| SVector::<f64, D>::from_fn(|a, _| data.x[k * D + a]))
+        .collect();
+    let v: Vec<SVector<f64, D>> = (0..n)
+        .map(|k| SVector::<f64, D>::from_fn(|a, _| data.v[k * D + a]))
+        .collect();
+    let simbox = match (periodic, &lengths) {
+        (false, _) => SimBox::open(),
+        (true, None) => return Err(InputError::new(
+            path,
+            None,
+            "initial.periodic = true needs a box: give initial.box, or a file with /Header BoxSize",
+        )
+        .to_string()),
+        (true, Some(l)) => {
+            let mut hi = [0.0; D];
+            hi.copy_from_slice(&l[..D]);
+            for (k, xk) in x.iter().enumerate() {
+                if let Some(a) = (0..D).find(|&a| !(xk[a] >= 0.0 && xk[a] < hi[a])) {
+                    let location = match kind {
+                        InputFormat::Csv => {
+                            format!("column `{}`, line {} (row {k})", ["x", "y", "z"][a], k + 2)
+                        }
+                        InputFormat::Hdf5 => {
+                            format!("dataset /PartType0/Coordinates, row {k}, component {a}")
+                        }
+                    };
+                    let source = if from_file {
+                        "the file's BoxSize"
+                    } else {
+                        "initial.box"
+                    };
+                    return Err(InputError::new(
+                        path,
+                        Some(location),
+                        format!(
+                            "{} lies outside the periodic box [0, {}) ({source}); wrap the particles into the box or set initial.periodic = false",
+                            xk[a], hi[a]
+                        ),
+                    )
+                    .to_string());
+                }
+            }
+            SimBox::periodic([0.0; D], hi).map_err(|e| e.to_string())?
+        }
+    };
+    let h = match &data.h {
+        Some(h) => h.clone(),
+        None => {
+            let volume: f64 = match (periodic, &lengths) {
+                (true, Some(l)) => l.iter().product(),
+                _ => (0..D)
+                    .map(|a| {
+                        let (lo, hi) = x.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+                            (lo.min(p[a]), hi.max(p[a]))
+                        });
+                        (hi - lo).max(f64::MIN_POSITIVE)
+                    })
+                    .product(),
+            };
+            let spacing = (volume / n as f64).powf(1.0 / D as f64);
+            vec![eta * spacing; n]
+        }
+    };
+    Ok(FileParticles {
+        setup: ParticleSetup {
+            x,
+            v,
+            m: data.m,
+            rho: Vec::new(),
+            p: Vec::new(),
+            h,
+            simbox,
+        },
+        thermal: data.thermal,
+        ids: data.ids,
+    })
 }
 
 /// The mirrored tube on the periodic [0, 2): left state on [0, x0) and

@@ -16,9 +16,11 @@ pub use hydrokit_viscosity as viscosity;
 
 pub mod analysis;
 pub mod checkpoint;
+pub mod cli;
 // Initial-condition generators: internal to the pipelines (a scene is the
 // public way to ask for initial conditions).
 pub(crate) mod ic;
+pub mod input;
 pub mod mesh_run;
 pub mod run;
 pub mod scene;

@@ -1,8 +1,11 @@
 //! Mesh pipelines: the Euler equations (shock tube, Sedov), linear
 //! advection and heat diffusion, each a [`Simulation`].
 
-use crate::scene::{Initial, Profile, Scene};
-use crate::sim::{Comparison, Conserved, Series, SimError, SimState, Simulation, StateError};
+use crate::input::{file_format, read_mesh};
+use crate::scene::{BoundaryKind, Initial, Profile, Scene};
+use crate::sim::{
+    Comparison, Conserved, Geometry, Series, SimError, SimState, Simulation, StateError,
+};
 use hydrokit_exact::riemann::{solve, Primitive as P1};
 use hydrokit_exact::sedov::Sedov;
 use hydrokit_mesh::{
@@ -95,11 +98,14 @@ fn mesh_error(step: u64, time: f64, e: MeshError) -> SimError {
 /// Builds the mesh pipeline of a scene.
 pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
     let ph = &scene.physics;
-    match (scene.initial, scene.dimension) {
+    match (&scene.initial, scene.dimension) {
         (Initial::ShockTube { .. }, 1) => Ok(Box::new(EulerRun::<1>::new(scene)?)),
         (Initial::Sedov { .. }, 2) => Ok(Box::new(EulerRun::<2>::new(scene)?)),
         (Initial::Sedov { .. }, 3) => Ok(Box::new(EulerRun::<3>::new(scene)?)),
         (Initial::KelvinHelmholtz { .. }, 2) => Ok(Box::new(EulerRun::<2>::new(scene)?)),
+        (Initial::File { .. }, 1) => Ok(Box::new(EulerRun::<1>::new(scene)?)),
+        (Initial::File { .. }, 2) => Ok(Box::new(EulerRun::<2>::new(scene)?)),
+        (Initial::File { .. }, 3) => Ok(Box::new(EulerRun::<3>::new(scene)?)),
         (Initial::Advection { .. }, 1) => Ok(Box::new(AdvectionRun::new(scene)?)),
         (Initial::HeatDiffusion { .. }, 1) => Ok(Box::new(DiffusionRun::new(scene)?)),
         (i, d) => Err(SimError::Build(format!(
@@ -112,6 +118,8 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
 /// The Euler equations on the mesh.
 pub struct EulerRun<const D: usize> {
     euler: Euler<D>,
+    /// The boundary of each axis.
+    bc: [Boundary; D],
     state: EulerState<D>,
     initial: Initial,
     gamma: f64,
@@ -157,7 +165,58 @@ impl<const D: usize> EulerRun<D> {
             }
         };
         let gamma = ph.gamma;
-        let (mesh, bc, state) = match scene.initial {
+        let (mesh, bc, state) = match scene.initial.clone() {
+            Initial::File {
+                path,
+                format,
+                boundary,
+                ..
+            } => {
+                let path = std::path::Path::new(&path);
+                let data = file_format(path, format)
+                    .and_then(|kind| read_mesh(path, kind, D))
+                    .map_err(build_error)?;
+                let mut n = [0; D];
+                let mut lo = [0.0; D];
+                let mut hi = [0.0; D];
+                n.copy_from_slice(&data.cells);
+                lo.copy_from_slice(&data.lower);
+                hi.copy_from_slice(&data.upper);
+                let mesh = Mesh::<D>::new(n, lo, hi).map_err(build_error)?;
+                let bc = [match boundary.unwrap_or_default() {
+                    BoundaryKind::Periodic => Boundary::Periodic,
+                    BoundaryKind::Outflow => Boundary::Outflow,
+                    BoundaryKind::Reflecting => Boundary::Reflecting,
+                }; D];
+                let euler = Euler::new(mesh, gamma, scheme, bc).map_err(build_error)?;
+                let dx = mesh.dx();
+                // Each centre's cell, x fastest (the files' order).
+                let cell = |x: [f64; D]| {
+                    let mut flat = 0;
+                    let mut stride = 1;
+                    for a in 0..D {
+                        let i = ((x[a] - lo[a]) / dx[a])
+                            .floor()
+                            .clamp(0.0, (n[a] - 1) as f64);
+                        flat += i as usize * stride;
+                        stride *= n[a];
+                    }
+                    flat
+                };
+                let state = euler
+                    .state(|x| {
+                        let c = cell(x);
+                        let mut v = [0.0; D];
+                        v.copy_from_slice(&data.v[c * D..(c + 1) * D]);
+                        Primitive {
+                            rho: data.rho[c],
+                            v,
+                            p: data.p[c],
+                        }
+                    })
+                    .map_err(build_error)?;
+                (mesh, bc, state)
+            }
             Initial::ShockTube {
                 left,
                 right,
@@ -258,8 +317,9 @@ impl<const D: usize> EulerRun<D> {
             .positivity_fallback(fallback);
         Ok(Self {
             euler,
+            bc,
             state,
-            initial: scene.initial,
+            initial: scene.initial.clone(),
             gamma,
             cfl: scene.numerics.cfl.unwrap_or(0.8),
             t: 0.0,
@@ -328,6 +388,9 @@ impl<const D: usize> Simulation for EulerRun<D> {
                 .collect(),
         ));
         cols
+    }
+    fn geometry(&self) -> Geometry {
+        mesh_geometry(self.state.mesh(), self.bc.map(|b| b == Boundary::Periodic))
     }
     fn conserved(&self) -> Conserved {
         let t = self.state.totals();
@@ -550,6 +613,16 @@ fn mesh_columns(u: &Field<1>) -> Vec<(String, Vec<f64>)> {
     ]
 }
 
+/// A mesh's cells, corners and per-axis periodicity.
+fn mesh_geometry<const D: usize>(mesh: &Mesh<D>, periodic: [bool; D]) -> Geometry {
+    Geometry::Mesh {
+        cells: mesh.n().to_vec(),
+        lower: mesh.lo().to_vec(),
+        upper: mesh.hi().to_vec(),
+        periodic: periodic.to_vec(),
+    }
+}
+
 /// Linear advection of a profile.
 pub struct AdvectionRun {
     adv: Advection<1>,
@@ -641,6 +714,9 @@ impl Simulation for AdvectionRun {
     }
     fn columns(&self) -> Vec<(String, Vec<f64>)> {
         mesh_columns(&self.u)
+    }
+    fn geometry(&self) -> Geometry {
+        mesh_geometry(self.u.mesh(), [true])
     }
     fn conserved(&self) -> Conserved {
         Conserved {
@@ -796,6 +872,9 @@ impl Simulation for DiffusionRun {
     }
     fn columns(&self) -> Vec<(String, Vec<f64>)> {
         mesh_columns(&self.u)
+    }
+    fn geometry(&self) -> Geometry {
+        mesh_geometry(self.u.mesh(), [true])
     }
     fn conserved(&self) -> Conserved {
         Conserved {

@@ -7,11 +7,12 @@ use crate::checkpoint::{
     Checkpoint, CheckpointError, CheckpointEvery, DriverState, CHECKPOINT_FILE,
 };
 use crate::output::{
-    plot_svg, write_snapshot_csv, write_summary, Conservation, Curve, Drift, ErrorNorm,
-    OutputError, Panel, SnapshotRecord, StageCount, Style, Summary, Table,
+    plot_svg, snapshot_files, write_pvd, write_snapshot, write_summary, Conservation, Curve, Drift,
+    ErrorNorm, OutputError, Panel, SnapshotRecord, StageCount, Stop, StopReason, Style, Summary,
+    Table,
 };
-use crate::scene::{Method, Scene, Source};
-use crate::sim::{Conserved, SimError, Simulation};
+use crate::scene::{Format, Method, Scene, Source};
+use crate::sim::{Comparison, Conserved, SimError, Simulation};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -86,6 +87,9 @@ pub struct RunReport {
     pub checkpoint: Option<(PathBuf, u64)>,
 }
 
+/// The index of the snapshot of the last state of a run stopped by its step
+/// limit before its end time.
+pub const STOP_SNAPSHOT: usize = 9997;
 /// The index of the snapshot written at an interrupt (the last good state
 /// of an unstable run is 9999).
 pub const INTERRUPT_SNAPSHOT: usize = 9998;
@@ -145,6 +149,8 @@ pub fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> 
         name: format!("the scene in checkpoint {}", path.display()),
         text: ck.scene.clone(),
         rewritten: true,
+        // The scene's file paths were made absolute when it was written.
+        dir: None,
     };
     let scene = source.scene().map_err(|source| {
         located(CheckpointError::Scene {
@@ -243,10 +249,18 @@ impl<'a> Driver<'a> {
             d.records = s
                 .snapshots
                 .iter()
-                .map(|(index, time, file)| SnapshotRecord {
-                    index: usize::try_from(*index).unwrap_or(usize::MAX),
-                    time: *time,
-                    file: file.clone(),
+                .map(|(index, time, file)| {
+                    let index = usize::try_from(*index).unwrap_or(usize::MAX);
+                    SnapshotRecord {
+                        index,
+                        time: *time,
+                        file: file.clone(),
+                        files: snapshot_files(
+                            index,
+                            &d.scene.output.formats,
+                            d.scene.method == Method::Sph,
+                        ),
+                    }
                 })
                 .collect();
             d.initial = Conserved {
@@ -261,24 +275,62 @@ impl<'a> Driver<'a> {
         Ok(d)
     }
 
-    /// Writes snapshot `index` of the current state, if outputs are on.
-    fn snapshot(&mut self, index: usize, record: bool) -> Result<Option<PathBuf>, OutputError> {
+    /// Writes snapshot `index` of the current state in every format of the
+    /// scene, if outputs are on; a recorded snapshot joins the summary's
+    /// list (and the VTK collection `snapshots.pvd`).
+    fn snapshot(&mut self, index: usize, record: bool) -> Result<Vec<PathBuf>, OutputError> {
         let Some(dir) = &self.options.out else {
-            return Ok(None);
+            return Ok(Vec::new());
         };
-        let path = write_snapshot_csv(dir, index, &table(self.sim.as_ref())?)?;
+        let formats = &self.scene.output.formats;
+        let files = write_snapshot(
+            dir,
+            index,
+            formats,
+            self.sim.time(),
+            self.sim.steps(),
+            &self.sim.geometry(),
+            &table(self.sim.as_ref())?,
+        )?;
         if record {
+            let names: Vec<String> = files.iter().map(|p| file_name(p)).collect();
             self.records.push(SnapshotRecord {
                 index,
                 time: self.sim.time(),
-                file: path
-                    .file_name()
-                    .map(|f| f.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
+                file: names.first().cloned().unwrap_or_default(),
+                files: names,
             });
-            self.files.push(path.clone());
+            self.files.extend(files.iter().cloned());
+            if formats.contains(&Format::Vtk) {
+                let series: Vec<(f64, String)> = self
+                    .records
+                    .iter()
+                    .flat_map(|r| {
+                        r.files
+                            .iter()
+                            .filter(|f| f.ends_with(".vtp") || f.ends_with(".vti"))
+                            .map(|f| (r.time, f.clone()))
+                    })
+                    .collect();
+                let pvd = dir.join(PVD_FILE);
+                write_pvd(&pvd, &series)?;
+                if !self.files.contains(&pvd) {
+                    self.files.push(pvd);
+                }
+            }
         }
-        Ok(Some(path))
+        Ok(files)
+    }
+
+    /// The stop record of the current state.
+    fn stop(&self, reason: StopReason, message: Option<String>, snapshot: &[PathBuf]) -> Stop {
+        Stop {
+            reason,
+            step: self.sim.steps(),
+            time: self.sim.time(),
+            message,
+            snapshot: snapshot.iter().map(|p| file_name(p)).collect(),
+        }
     }
 
     /// The snapshot at t = 0 when the schedule has one.
@@ -376,19 +428,43 @@ impl<'a> Driver<'a> {
             Ok(p) => p,
             Err(e) => return e.into(),
         };
+        let stop = self.stop(
+            StopReason::Interrupted,
+            Some("interrupted (SIGINT, SIGTERM or the caller's flag) after a whole step".into()),
+            &snapshot,
+        );
+        if let Err(e) = self.write_stop_summary(stop) {
+            return e.into();
+        }
         RunError::Interrupted {
             step: self.sim.steps(),
             time: self.sim.time(),
             checkpoint,
-            snapshot,
+            snapshot: snapshot.first().cloned(),
         }
     }
 
-    /// Writes the last good state (when outputs are on) and wraps the error.
+    /// Writes the last good state and the summary saying why the run
+    /// stopped (when outputs are on), and wraps the error.
     fn fail(&mut self, error: SimError) -> RunError {
-        // The last good state, apart from the regular ones.
-        let snapshot = self.snapshot(FAILURE_SNAPSHOT, false).ok().flatten();
-        RunError::Sim { error, snapshot }
+        // The last good state, apart from the regular ones. Writing it is
+        // best effort: the error that stopped the run is the one to report.
+        let snapshot = self.snapshot(FAILURE_SNAPSHOT, false).unwrap_or_default();
+        let stop = self.stop(StopReason::Error, Some(error.to_string()), &snapshot);
+        let _ = self.write_stop_summary(stop);
+        RunError::Sim {
+            error,
+            snapshot: snapshot.first().cloned(),
+        }
+    }
+
+    /// The summary of a run that stops with an error or an interrupt.
+    fn write_stop_summary(&mut self, stop: Stop) -> Result<(), OutputError> {
+        let summary = self.summary(stop, &self.sim.compare());
+        if let Some(dir) = &self.options.out {
+            write_summary(dir, &summary)?;
+        }
+        Ok(())
     }
 
     /// The smallest timestep the run accepts.
@@ -471,18 +547,30 @@ impl<'a> Driver<'a> {
         if self.interrupted() {
             return Err(self.interrupt());
         }
-        // Stopped by the step limit before the end: a checkpoint to go on.
-        if self.options.checkpoint_every.is_some() && self.sim.time() < t_end {
-            self.write_checkpoint()?;
-        }
-        self.finish()
+        // Stopped by the step limit before the end: the last state, and a
+        // checkpoint to go on from when checkpoints are on.
+        let stop = if self.sim.time() < t_end {
+            if self.options.checkpoint_every.is_some() {
+                self.write_checkpoint()?;
+            }
+            let snapshot = self.snapshot(STOP_SNAPSHOT, false)?;
+            self.files.extend(snapshot.iter().cloned());
+            let limit = max_steps.unwrap_or_default();
+            let message =
+                format!("stopped by the step limit ({limit} steps) before t_end = {t_end}");
+            self.stop(StopReason::MaxSteps, Some(message), &snapshot)
+        } else {
+            self.stop(StopReason::EndTime, None, &[])
+        };
+        self.finish(stop)
     }
 
-    fn finish(mut self) -> Result<RunReport, RunError> {
+    /// The summary of the run so far, ending with `stop`; `comparisons` are
+    /// the state's against the exact solution.
+    fn summary(&self, stop: Stop, comparisons: &[Comparison]) -> Summary {
         let sim = self.sim.as_ref();
         let scene = &self.scene;
         let wall = self.wall_seconds();
-        let comparisons = sim.compare();
         let mut stages: Vec<StageCount> = sim
             .stages()
             .into_iter()
@@ -516,8 +604,17 @@ impl<'a> Driver<'a> {
                     l1: c.l1,
                 })
                 .collect(),
-            snapshots: std::mem::take(&mut self.records),
+            snapshots: self.records.clone(),
+            stop: Some(stop),
         };
+        summary
+    }
+
+    fn finish(mut self, stop: Stop) -> Result<RunReport, RunError> {
+        let comparisons = self.sim.compare();
+        let summary = self.summary(stop, &comparisons);
+        let sim = self.sim.as_ref();
+        let scene = &self.scene;
         let mut files = std::mem::take(&mut self.files);
         if let Some(dir) = &self.options.out {
             files.push(write_summary(dir, &summary)?);
@@ -559,6 +656,16 @@ impl<'a> Driver<'a> {
             checkpoint: self.checkpoint,
         })
     }
+}
+
+/// The ParaView collection listing a run's VTK snapshots with their times.
+pub const PVD_FILE: &str = "snapshots.pvd";
+
+/// A path's file name as text.
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// The default timestep floor as a fraction of the end time (a run that

@@ -116,8 +116,22 @@ pub enum Lattice {
     Glass,
 }
 
-/// The built-in initial-condition generators and their parameters.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// The boundary of every axis of a mesh read from a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BoundaryKind {
+    /// The axis wraps.
+    #[default]
+    Periodic,
+    /// Zero gradient: waves leave.
+    Outflow,
+    /// A mirror (a wall).
+    Reflecting,
+}
+
+/// The initial-condition generators and their parameters: the built-in
+/// ones, and `file` for a user's own.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "generator", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Initial {
     /// A shock tube on [0, 1] with the diaphragm at `x0`. SPH: equal-mass
@@ -259,6 +273,35 @@ pub enum Initial {
         width: f64,
         /// Cells.
         resolution: usize,
+    },
+    /// Initial conditions read from a file (see [`crate::input`]): SPH
+    /// particles from CSV with named columns (`x`…, `vx`…, `m`, and `u`,
+    /// `A` or `p`) or from HDF5 in the SWIFT/GADGET layout; mesh cells from
+    /// CSV of cell centres (`x`…, `rho`, `vx`…, `p`) or from an Athena++
+    /// `.athdf` file. Any hydrokit snapshot of the same method is valid
+    /// input.
+    File {
+        /// The file. A relative path is taken from the scene file's
+        /// directory (from the working directory for a scene given as a
+        /// built-in name).
+        path: String,
+        /// `csv` or `hdf5`; by default from the extension (`.csv`;
+        /// `.hdf5`, `.h5`, `.athdf`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        format: Option<crate::input::InputFormat>,
+        /// SPH: the periodic box [0, L) per axis, overriding the file's
+        /// `BoxSize`.
+        #[serde(default, rename = "box", skip_serializing_if = "Option::is_none")]
+        box_size: Option<Vec<f64>>,
+        /// SPH: whether the box is periodic. Default: the file's
+        /// `InitialConditions:periodic` where it has one, else periodic
+        /// when a box is known (from `box` or the file) and open without.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        periodic: Option<bool>,
+        /// Mesh: the boundary of every axis, `periodic` (the default),
+        /// `outflow` or `reflecting`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        boundary: Option<BoundaryKind>,
     },
     /// Heat diffusion of a profile on the periodic unit interval with
     /// diffusivity `lambda`.
@@ -502,6 +545,36 @@ pub struct Numerics {
     pub dt_min: Option<f64>,
 }
 
+/// A snapshot file format (`output.formats`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Format {
+    /// `snapshot_NNNN.csv`: one named column per field, full precision
+    /// ([`crate::output::write_snapshot_csv`]); pandas, numpy, gnuplot.
+    Csv,
+    /// HDF5 (feature `hdf5`, system HDF5 library): SPH as
+    /// `snapshot_NNNN.hdf5` in the SWIFT layout (swiftsimio, yt's SWIFT
+    /// frontend), the mesh as `snapshot_NNNN.athdf` in the Athena++ layout
+    /// (yt's Athena++ frontend) with `snapshot_NNNN.athdf.xdmf` beside it
+    /// (ParaView, VisIt).
+    Hdf5,
+    /// VTK XML (ParaView, VisIt): particles as `snapshot_NNNN.vtp`
+    /// poly-data vertices, the mesh as `snapshot_NNNN.vti` image data, and
+    /// `snapshots.pvd` listing them with their times.
+    Vtk,
+}
+
+impl Format {
+    /// The name as written in a scene.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Csv => "csv",
+            Format::Hdf5 => "hdf5",
+            Format::Vtk => "vtk",
+        }
+    }
+}
+
 /// Outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -510,6 +583,9 @@ pub struct Output {
     /// included (≥ 1: 1 writes only the final state).
     #[serde(default = "two_snapshots")]
     pub snapshots: usize,
+    /// The formats each snapshot is written in (default `["csv"]`).
+    #[serde(default = "csv_only", skip_serializing_if = "is_csv_only")]
+    pub formats: Vec<Format>,
     /// An SVG plot of the final state against the exact solution where
     /// one exists.
     #[serde(default = "yes")]
@@ -522,11 +598,18 @@ fn two_snapshots() -> usize {
 fn yes() -> bool {
     true
 }
+fn csv_only() -> Vec<Format> {
+    vec![Format::Csv]
+}
+fn is_csv_only(formats: &[Format]) -> bool {
+    formats == [Format::Csv]
+}
 
 impl Default for Output {
     fn default() -> Self {
         Self {
             snapshots: two_snapshots(),
+            formats: csv_only(),
             plot: true,
         }
     }
@@ -602,6 +685,7 @@ pub fn list_text() -> String {
             name: format!("built-in scene {name}"),
             text: text.to_string(),
             rewritten: false,
+            dir: None,
         };
         match source.scene() {
             Ok(s) => {
@@ -628,6 +712,9 @@ pub struct Source {
     /// Whether `--set` rewrote the text (its line numbers are then not the
     /// file's, and are left out of messages).
     pub rewritten: bool,
+    /// The directory of the scene file, against which a relative
+    /// `initial.path` is taken (None: the working directory).
+    pub dir: Option<std::path::PathBuf>,
 }
 
 impl Source {
@@ -638,6 +725,7 @@ impl Source {
                 name: format!("built-in scene {name_or_path}"),
                 text: text.to_string(),
                 rewritten: false,
+                dir: None,
             });
         }
         match std::fs::read_to_string(name_or_path) {
@@ -645,6 +733,9 @@ impl Source {
                 name: name_or_path.to_string(),
                 text,
                 rewritten: false,
+                dir: std::path::Path::new(name_or_path)
+                    .parent()
+                    .map(std::path::Path::to_path_buf),
             }),
             _ => Err(SceneError::Unknown {
                 name: name_or_path.to_string(),
@@ -727,13 +818,26 @@ impl Source {
         Ok(self)
     }
 
-    /// Parses and validates the scene.
+    /// Parses and validates the scene. A relative `initial.path` is made
+    /// absolute from the scene file's directory, so the scene (and a
+    /// checkpoint holding it) names the same file from anywhere.
     pub fn scene(&self) -> Result<Scene, SceneError> {
-        let scene: Scene = toml::from_str(&self.text).map_err(|e| SceneError::Parse {
+        let mut scene: Scene = toml::from_str(&self.text).map_err(|e| SceneError::Parse {
             source_name: self.name.clone(),
             message: e.to_string().trim_end().to_string(),
         })?;
         scene.validate(self)?;
+        if let Initial::File { path, .. } = &mut scene.initial {
+            let given = std::path::Path::new(path.as_str());
+            if given.is_relative() {
+                let joined = match &self.dir {
+                    Some(dir) => dir.join(given),
+                    None => given.to_path_buf(),
+                };
+                let absolute = std::path::absolute(&joined).unwrap_or(joined);
+                *path = absolute.to_string_lossy().into_owned();
+            }
+        }
         Ok(scene)
     }
 }
@@ -861,6 +965,42 @@ impl Scene {
                 "output.snapshots",
                 self.output.snapshots.to_string(),
                 "must be 1 to 10000",
+            ));
+        }
+        let formats = &self.output.formats;
+        let listed = || {
+            format!(
+                "[{}]",
+                formats
+                    .iter()
+                    .map(|f| format!("{:?}", f.name()))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        };
+        if formats.is_empty() {
+            return Err(bad(
+                "output.formats",
+                "[]".into(),
+                "give at least one of \"csv\", \"hdf5\", \"vtk\"",
+            ));
+        }
+        if let Some(f) = formats
+            .iter()
+            .enumerate()
+            .find_map(|(k, f)| formats[..k].contains(f).then_some(f))
+        {
+            return Err(bad(
+                "output.formats",
+                listed(),
+                &format!("{:?} is listed twice", f.name()),
+            ));
+        }
+        if !cfg!(feature = "hdf5") && formats.contains(&Format::Hdf5) {
+            return Err(bad(
+                "output.formats",
+                listed(),
+                "\"hdf5\" needs hydrokit built with the `hdf5` feature (system HDF5 library; `cargo run --release -p hydrokit --features hdf5 -- run ...`)",
             ));
         }
         let sphenix = self.method == Method::Sph && p.scheme.as_deref() == Some(SPHENIX);
@@ -1007,7 +1147,54 @@ impl Scene {
             )),
             _ => Ok(()),
         };
-        match self.initial {
+        match self.initial.clone() {
+            Initial::File {
+                path,
+                box_size,
+                periodic,
+                boundary,
+                ..
+            } => {
+                if path.trim().is_empty() {
+                    return Err(bad("initial.path", format!("{path:?}"), "must name a file"));
+                }
+                if let Some(b) = &box_size {
+                    if b.len() != self.dimension || b.iter().any(|l| !(l.is_finite() && *l > 0.0)) {
+                        return Err(bad(
+                            "initial.box",
+                            format!("{b:?}"),
+                            &format!(
+                                "must be {} finite lengths > 0 (the periodic box [0, L) per axis)",
+                                self.dimension
+                            ),
+                        ));
+                    }
+                }
+                let sph_only = [
+                    ("initial.box", box_size.is_some()),
+                    ("initial.periodic", periodic.is_some()),
+                ];
+                match self.method {
+                    Method::Mesh => {
+                        if let Some((key, _)) = sph_only.iter().find(|(_, set)| *set) {
+                            return Err(bad(
+                                key,
+                                "(set)".into(),
+                                "a mesh read from a file takes its extent from the file and its boundary from initial.boundary",
+                            ));
+                        }
+                    }
+                    Method::Sph => {
+                        if boundary.is_some() {
+                            return Err(bad(
+                                "initial.boundary",
+                                "(set)".into(),
+                                "is for a mesh: SPH particles take initial.box and initial.periodic",
+                            ));
+                        }
+                    }
+                }
+            }
             Initial::ShockTube {
                 left,
                 right,

@@ -96,6 +96,33 @@ pub struct Comparison {
     pub l1: f64,
 }
 
+/// Where a pipeline's particles or cells live, for the snapshot formats
+/// that record the domain (HDF5, VTK) and for reading them back.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Geometry {
+    /// Particles. Each axis is periodic on `[lo, hi)` (`Some`) or open.
+    Particles {
+        /// Per axis, the periodic bounds or `None` for an open axis.
+        axes: Vec<Option<(f64, f64)>>,
+        /// SWIFT's smoothing length per hydrokit `h`: SWIFT (and
+        /// swiftsimio, yt) use h = 2σ with σ² = ∫ r² W dV / d, the
+        /// kernel's variance (Dehnen & Aly 2012, §2.1), so the factor is
+        /// 2 (SECOND_MOMENT/d)^½ of the run's kernel.
+        swift_h_per_h: f64,
+    },
+    /// A uniform mesh; cell values are flat, x fastest.
+    Mesh {
+        /// Cells per axis.
+        cells: Vec<usize>,
+        /// The domain's lower corner.
+        lower: Vec<f64>,
+        /// The domain's upper corner.
+        upper: Vec<f64>,
+        /// Per axis, whether the boundary is periodic.
+        periodic: Vec<bool>,
+    },
+}
+
 /// A saved state that does not fit the pipeline it is restored into.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum StateError {
@@ -231,6 +258,8 @@ pub trait Simulation {
     /// The snapshot columns (DESIGN.md: x, y, z, rho, vx, vy, vz, p, u,
     /// and for SPH m, h).
     fn columns(&self) -> Vec<(String, Vec<f64>)>;
+    /// The domain: the box of the particles or the mesh of the cells.
+    fn geometry(&self) -> Geometry;
     /// Conserved totals.
     fn conserved(&self) -> Conserved;
     /// Each stage of the pipeline with how often it ran.

@@ -74,9 +74,12 @@
 //! 0.15 × the smallest support radius since, so every pair inside the
 //! kernel support stays on the lists.
 
-use crate::ic::{particles, ParticleSetup};
+use crate::ic::{file_particles, particles, ParticleSetup};
+use crate::input::Thermal;
 use crate::scene::{EosKind, Initial, Scene, SPHENIX};
-use crate::sim::{Comparison, Conserved, Series, SimError, SimState, Simulation, StateError};
+use crate::sim::{
+    Comparison, Conserved, Geometry, Series, SimError, SimState, Simulation, StateError,
+};
 use hydrokit_exact::riemann::{solve, Primitive as P1};
 use hydrokit_exact::sedov::Sedov;
 use hydrokit_grid::{permuted, Axis, GridBuild, GridCache, GridCacheState, SimBox};
@@ -296,6 +299,9 @@ pub struct SphPipeline<K: Kernel<D>, const D: usize> {
     block: Option<Block<D>>,
     /// The copy of the particles that keeps a step's starting state.
     saved: Option<Particles<D>>,
+    /// The particle IDs of a file's initial conditions, in scene order
+    /// (written as the `id` column).
+    file_ids: Option<Vec<u64>>,
 }
 
 fn physics_error(step: u64, time: f64, e: impl std::fmt::Display) -> SimError {
@@ -334,20 +340,51 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             EosKind::Isothermal => Eos::isothermal(ph.sound_speed.unwrap_or(1.0)),
         }
         .map_err(|e| SimError::Build(e.to_string()))?;
-        let setup: ParticleSetup<D> =
-            particles(&scene.initial, ph.gamma, &kernel, eta).map_err(SimError::Build)?;
+        let swift_h_per_h = 2.0 * (K::SECOND_MOMENT / D as f64).sqrt();
+        let (setup, given, file_ids): (ParticleSetup<D>, _, _) = match &scene.initial {
+            Initial::File { .. } => {
+                let f = file_particles::<D>(&scene.initial, eta, swift_h_per_h)
+                    .map_err(SimError::Build)?;
+                (f.setup, Some(f.thermal), f.ids)
+            }
+            _ => (
+                particles(&scene.initial, ph.gamma, &kernel, eta).map_err(SimError::Build)?,
+                None,
+                None,
+            ),
+        };
         let gamma = ph.gamma;
-        // The thermal variable from the intended density and pressure.
-        let thermal: Vec<f64> = setup
-            .rho
-            .iter()
-            .zip(&setup.p)
-            .map(|(&rho, &p)| match (ph.eos, formulation) {
-                (EosKind::Isothermal, _) => 0.0,
-                (_, Formulation::Entropy) => p / rho.powf(gamma),
-                (_, Formulation::Energy | Formulation::PressureEnergy) => p / ((gamma - 1.0) * rho),
-            })
-            .collect();
+        let isothermal = ph.eos == EosKind::Isothermal;
+        // The thermal variable from the intended density and pressure; a
+        // file's is taken as it is where it is the formulation's own
+        // variable, else converted below once the SPH density is known.
+        let thermal: Vec<f64> = match &given {
+            None => setup
+                .rho
+                .iter()
+                .zip(&setup.p)
+                .map(|(&rho, &p)| match (ph.eos, formulation) {
+                    (EosKind::Isothermal, _) => 0.0,
+                    (_, Formulation::Entropy) => p / rho.powf(gamma),
+                    (_, Formulation::Energy | Formulation::PressureEnergy) => {
+                        p / ((gamma - 1.0) * rho)
+                    }
+                })
+                .collect(),
+            Some(_) if isothermal => vec![0.0; setup.x.len()],
+            Some(t) => t.values().to_vec(),
+        };
+        let convert = given.filter(|t| {
+            !isothermal
+                && !matches!(
+                    (formulation, t),
+                    (Formulation::Entropy, Thermal::Entropy(_))
+                        | (
+                            Formulation::Energy | Formulation::PressureEnergy,
+                            Thermal::InternalEnergy(_)
+                        )
+                )
+        });
         let n = setup.x.len();
         let particles = Particles::new(setup.x, setup.v, setup.m, setup.h, thermal, formulation)
             .map_err(|e| SimError::Build(e.to_string()))?;
@@ -379,7 +416,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             particles,
             ids: (0..n).collect(),
             simbox: setup.simbox,
-            initial: scene.initial,
+            initial: scene.initial.clone(),
             t: 0.0,
             steps: 0,
             counts: Counts::default(),
@@ -387,8 +424,31 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             kick_thermal: Kick::default(),
             block: scene.numerics.block_timesteps.then(Block::default),
             saved: None,
+            file_ids: None,
         };
         pipeline.evaluate(0.0)?;
+        if let Some(t) = convert {
+            // The file's variable to the formulation's with the SPH density
+            // (as SWIFT converts u to A after its first density pass), and
+            // the densities and forces again with it.
+            let rho = &pipeline.particles.rho;
+            let thermal: Vec<f64> = t
+                .values()
+                .iter()
+                .zip(rho)
+                .map(|(&value, &rho)| match (&t, formulation) {
+                    (Thermal::InternalEnergy(_), _) => {
+                        (gamma - 1.0) * value / rho.powf(gamma - 1.0)
+                    }
+                    (Thermal::Entropy(_), _) => value * rho.powf(gamma - 1.0) / (gamma - 1.0),
+                    (Thermal::Pressure(_), Formulation::Entropy) => value / rho.powf(gamma),
+                    (Thermal::Pressure(_), _) => value / ((gamma - 1.0) * rho),
+                })
+                .collect();
+            pipeline.particles.thermal = thermal;
+            pipeline.evaluate(0.0)?;
+        }
+        pipeline.file_ids = file_ids;
         pipeline.adopt_cell_order();
         Ok(pipeline)
     }
@@ -1247,9 +1307,26 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
             }
             *col = user;
         }
+        if let Some(ids) = &self.file_ids {
+            cols.push(("id".into(), ids.iter().map(|&i| i as f64).collect()));
+        }
         cols
     }
 
+    fn geometry(&self) -> Geometry {
+        Geometry::Particles {
+            axes: self
+                .simbox
+                .axes()
+                .iter()
+                .map(|a| match *a {
+                    Axis::Periodic { lo, hi } => Some((lo, hi)),
+                    Axis::Open => None,
+                })
+                .collect(),
+            swift_h_per_h: 2.0 * (K::SECOND_MOMENT / D as f64).sqrt(),
+        }
+    }
     fn conserved(&self) -> Conserved {
         let p = &self.particles;
         let mut momentum = vec![0.0; D];

@@ -27,6 +27,10 @@ pub struct Hdf5Header {
     pub dimension: usize,
     /// The number of particles; must equal the table's row count.
     pub particles: usize,
+    /// Whether the box is periodic: written as SWIFT's
+    /// `/Parameters` `InitialConditions:periodic`, which yt reads and
+    /// hydrokit's file initial conditions take as their default.
+    pub periodic: bool,
 }
 
 /// Where a table column goes in `/PartType0`.
@@ -320,7 +324,24 @@ fn write_header(file: &File, header: &Hdf5Header, n: usize) -> ::hdf5::Result<()
     attr(&h, "Omega0", &[0.0f64])?;
     attr(&h, "OmegaLambda", &[0.0f64])?;
     attr(&h, "HubbleParam", &[1.0f64])?;
-    text_attr(&h, "Code", "hydrokit")?;
+    // yt's SWIFT frontend recognises the layout by this attribute; the
+    // `/Code` group below says which code wrote the file.
+    text_attr(&h, "Code", "SWIFT")?;
+    // The groups SWIFT writes and yt's SWIFT frontend opens: the run-time
+    // parameters (yt reads the periodicity there), the policy (whether the
+    // run is cosmological) and the scheme descriptions.
+    let parameters = file.create_group("Parameters")?;
+    text_attr(
+        &parameters,
+        "InitialConditions:periodic",
+        if header.periodic { "1" } else { "0" },
+    )?;
+    let policy = file.create_group("Policy")?;
+    attr(&policy, "cosmological integration", &[0i32])?;
+    attr(&policy, "hydrodynamics", &[1i32])?;
+    let scheme = file.create_group("HydroScheme")?;
+    text_attr(&scheme, "Scheme", "hydrokit SPH")?;
+    file.create_group("SubgridScheme")?;
     for group in ["Units", "InternalCodeUnits"] {
         let g = file.create_group(group)?;
         for unit in [
@@ -386,4 +407,255 @@ fn write_scalars(
     let ds = group.new_dataset::<f64>().shape(data.len()).create(name)?;
     ds.write_raw(data)?;
     unit_attributes(&ds, units, description)
+}
+
+/// The Athena++ name of a mesh column, or the column's own name.
+fn athena_name(column: &str) -> &str {
+    match column {
+        "p" => "press",
+        "vx" => "vel1",
+        "vy" => "vel2",
+        "vz" => "vel3",
+        other => other,
+    }
+}
+
+/// The variables of a mesh snapshot in the order written: `rho`, `press`,
+/// `vel1`–`vel3` (zero-filled beyond the mesh's dimension), then every
+/// other column but the cell centres under its own name.
+fn mesh_variables<'a>(table: &'a Table, d: usize) -> Vec<(String, Option<&'a [f64]>)> {
+    let mut vars: Vec<(String, Option<&[f64]>)> = vec![
+        ("rho".into(), table.column("rho")),
+        ("press".into(), table.column("p")),
+    ];
+    for (axis, name) in VELOCITY_COLUMNS.iter().enumerate() {
+        let column = if axis < d { table.column(name) } else { None };
+        vars.push((athena_name(name).into(), column));
+    }
+    for (name, values) in &table.columns {
+        let standard = ["rho", "p"].contains(&name.as_str())
+            || VELOCITY_COLUMNS.contains(&name.as_str())
+            || POSITION_COLUMNS.contains(&name.as_str());
+        if !standard {
+            vars.push((name.clone(), Some(values.as_slice())));
+        }
+    }
+    vars
+}
+
+/// Writes a uniform mesh as an Athena++ HDF5 file (`.athdf`, one mesh block
+/// covering the mesh at level 0, 64-bit floats) and the XDMF description
+/// beside it (`PATH.xdmf`) that ParaView and VisIt open.
+///
+/// The layout is Athena++'s (`outputs/athena_hdf5.cpp`), which yt's
+/// Athena++ frontend reads: root attributes `Time`, `NumCycles`,
+/// `Coordinates` (`cartesian`), `RootGridX1`–`X3` (min, max, ratio 1),
+/// `RootGridSize`, `NumMeshBlocks`, `MeshBlockSize`, `MaxLevel`,
+/// `DatasetNames` (`prim`), `NumVariables` and `VariableNames`; datasets
+/// `Levels`, `LogicalLocations`, `x1f`…`x3v` (face and centre coordinates)
+/// and `prim` (variables × blocks × nz × ny × nx). The table's rows are the
+/// cells, x fastest; `rho`, `p` and `vx`… become `rho`, `press` and
+/// `vel1`…`vel3` (Athena++'s names), any other column but the cell centres
+/// a variable of its own name. Below 3-D the missing axes are one cell on
+/// [0, 1].
+///
+/// # Errors
+/// [`OutputError::Data`] when the corners or cell counts do not match, the
+/// row count is not the number of cells, or `rho`, `p` or a velocity column
+/// is missing; [`OutputError::Hdf5`] if the library fails;
+/// [`OutputError::Io`] for the directory, the XDMF file or the rename.
+pub fn write_mesh_athdf(
+    path: &Path,
+    time: f64,
+    cycle: u64,
+    cells: &[usize],
+    lower: &[f64],
+    upper: &[f64],
+    table: &Table,
+) -> Result<(), OutputError> {
+    let data_error = |message: String| OutputError::Data {
+        path: path.to_path_buf(),
+        message,
+    };
+    let d = cells.len();
+    if !(1..=3).contains(&d) || lower.len() != d || upper.len() != d {
+        return Err(data_error(format!(
+            "a mesh needs 1 to 3 axes with a lower and upper bound each (got {d} axes, {} and {} bounds)",
+            lower.len(),
+            upper.len()
+        )));
+    }
+    let n_cells: usize = cells.iter().product();
+    if n_cells != table.len() {
+        return Err(data_error(format!(
+            "{cells:?} cells but the table has {} rows",
+            table.len()
+        )));
+    }
+    let vars = mesh_variables(table, d);
+    for (name, column) in vars.iter().take(2 + d) {
+        if column.is_none() {
+            let column = match name.as_str() {
+                "press" => "p",
+                "vel1" => "vx",
+                "vel2" => "vy",
+                "vel3" => "vz",
+                other => other,
+            };
+            return Err(data_error(format!("the table has no `{column}` column")));
+        }
+    }
+    let mut n = [1usize; 3];
+    let mut lo = [0.0; 3];
+    let mut hi = [1.0; 3];
+    n[..d].copy_from_slice(cells);
+    lo[..d].copy_from_slice(lower);
+    hi[..d].copy_from_slice(upper);
+    if (0..3).any(|a| !(lo[a].is_finite() && hi[a].is_finite() && hi[a] > lo[a])) {
+        return Err(data_error(format!(
+            "the mesh {lower:?} to {upper:?} has no volume"
+        )));
+    }
+    let faces = |a: usize| -> Vec<f64> {
+        (0..=n[a])
+            .map(|k| lo[a] + (hi[a] - lo[a]) * k as f64 / n[a] as f64)
+            .collect()
+    };
+    let centres = |a: usize| -> Vec<f64> {
+        (0..n[a])
+            .map(|k| lo[a] + (hi[a] - lo[a]) * (k as f64 + 0.5) / n[a] as f64)
+            .collect()
+    };
+    let mut prim = Vec::with_capacity(vars.len() * n_cells);
+    for (_, column) in &vars {
+        match column {
+            Some(values) => prim.extend_from_slice(values),
+            None => prim.extend(std::iter::repeat_n(0.0, n_cells)),
+        }
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        ensure_dir(parent)?;
+    }
+    let h5 = |action: &str| {
+        let action = action.to_string();
+        let path = path.to_path_buf();
+        move |source| OutputError::Hdf5 {
+            action,
+            path,
+            source,
+        }
+    };
+    let tmp = temporary_path(path);
+    let result = (|| {
+        let file = File::create(&tmp).map_err(h5("creating the file"))?;
+        let grid = |a: usize| [lo[a], hi[a], 1.0];
+        let ints = |v: [usize; 3]| v.map(|x| x as i32);
+        (|| {
+            scalar_attr(&file, "NumCycles", cycle as i32)?;
+            scalar_attr(&file, "Time", time)?;
+            let coordinates = FixedAscii::<32>::from_ascii(b"cartesian")
+                .map_err(|e| ::hdf5::Error::from(e.to_string()))?;
+            file.new_attr::<FixedAscii<32>>()
+                .create("Coordinates")?
+                .write_scalar(&coordinates)?;
+            attr(&file, "RootGridX1", &grid(0))?;
+            attr(&file, "RootGridX2", &grid(1))?;
+            attr(&file, "RootGridX3", &grid(2))?;
+            attr(&file, "RootGridSize", &ints(n))?;
+            scalar_attr(&file, "NumMeshBlocks", 1i32)?;
+            attr(&file, "MeshBlockSize", &ints(n))?;
+            scalar_attr(&file, "MaxLevel", 0i32)?;
+            let ascii = |s: &str| {
+                FixedAscii::<64>::from_ascii(s.as_bytes())
+                    .map_err(|e| ::hdf5::Error::from(e.to_string()))
+            };
+            let names: Vec<FixedAscii<64>> = vars
+                .iter()
+                .map(|(name, _)| ascii(name))
+                .collect::<Result<_, _>>()?;
+            attr(&file, "DatasetNames", &[ascii("prim")?])?;
+            attr(&file, "NumVariables", &[vars.len() as i32])?;
+            attr(&file, "VariableNames", &names)?;
+            Ok(())
+        })()
+        .map_err(h5("writing the root attributes"))?;
+        (|| {
+            dataset(&file, "Levels", &[1], &[0i32])?;
+            dataset(&file, "LogicalLocations", &[1, 3], &[0i64; 3])?;
+            for a in 0..3 {
+                let f = faces(a);
+                dataset(&file, &format!("x{}f", a + 1), &[1, f.len()], &f)?;
+                let c = centres(a);
+                dataset(&file, &format!("x{}v", a + 1), &[1, c.len()], &c)?;
+            }
+            dataset(&file, "prim", &[vars.len(), 1, n[2], n[1], n[0]], &prim)
+        })()
+        .map_err(h5("writing the datasets"))?;
+        file.close().map_err(h5("closing the file"))?;
+        fs::rename(&tmp, path).map_err(|e| OutputError::io("rename into", path, e))
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+        return result;
+    }
+    let name = path
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let xdmf = xdmf_text(&name, time, n, &vars);
+    let mut xdmf_path = path.as_os_str().to_owned();
+    xdmf_path.push(".xdmf");
+    super::write_atomic(Path::new(&xdmf_path), |w| w.write_all(xdmf.as_bytes()))
+}
+
+/// The XDMF (version 2) description of one `.athdf` file, as Athena++
+/// writes it: a rectilinear mesh from the face coordinates and one cell
+/// attribute per variable, each a hyperslab of `prim`.
+fn xdmf_text(file: &str, time: f64, n: [usize; 3], vars: &[(String, Option<&[f64]>)]) -> String {
+    let [nx, ny, nz] = n;
+    let nv = vars.len();
+    let mut t = String::new();
+    t += "<?xml version=\"1.0\" ?>\n<!DOCTYPE Xdmf SYSTEM \"Xdmf.dtd\" []>\n<Xdmf Version=\"2.0\">\n<Domain>\n";
+    t += "<Grid Name=\"Mesh\" GridType=\"Collection\">\n";
+    t += &format!("  <Time Value=\"{time:e}\"/>\n");
+    t += "  <Grid Name=\"MeshBlock0\" GridType=\"Uniform\">\n";
+    t += &format!(
+        "    <Topology TopologyType=\"3DRectMesh\" NumberOfElements=\"{} {} {}\"/>\n",
+        nz + 1,
+        ny + 1,
+        nx + 1
+    );
+    t += "    <Geometry GeometryType=\"VXVYVZ\">\n";
+    for (a, m) in [nx, ny, nz].iter().enumerate() {
+        t += &format!(
+            "      <DataItem ItemType=\"HyperSlab\" Dimensions=\"{f}\">\n        <DataItem Dimensions=\"3 2\" NumberType=\"Int\"> 0 0 1 1 1 {f} </DataItem>\n        <DataItem Dimensions=\"1 {f}\" Format=\"HDF\" NumberType=\"Float\" Precision=\"8\"> {file}:/x{k}f </DataItem>\n      </DataItem>\n",
+            f = m + 1,
+            k = a + 1
+        );
+    }
+    t += "    </Geometry>\n";
+    for (v, (name, _)) in vars.iter().enumerate() {
+        t += &format!(
+            "    <Attribute Name=\"{name}\" Center=\"Cell\">\n      <DataItem ItemType=\"HyperSlab\" Dimensions=\"{nz} {ny} {nx}\">\n        <DataItem Dimensions=\"3 5\" NumberType=\"Int\"> {v} 0 0 0 0 1 1 1 1 1 1 1 {nz} {ny} {nx} </DataItem>\n        <DataItem Dimensions=\"{nv} 1 {nz} {ny} {nx}\" Format=\"HDF\" NumberType=\"Float\" Precision=\"8\"> {file}:/prim </DataItem>\n      </DataItem>\n    </Attribute>\n"
+        );
+    }
+    t += "  </Grid>\n</Grid>\n</Domain>\n</Xdmf>\n";
+    t
+}
+
+fn scalar_attr<T: H5Type>(location: &::hdf5::Location, name: &str, value: T) -> ::hdf5::Result<()> {
+    location.new_attr::<T>().create(name)?.write_scalar(&value)
+}
+
+fn dataset<T: H5Type>(
+    group: &Group,
+    name: &str,
+    shape: &[usize],
+    data: &[T],
+) -> ::hdf5::Result<()> {
+    group
+        .new_dataset::<T>()
+        .shape(shape)
+        .create(name)?
+        .write_raw(data)
 }

@@ -9,6 +9,8 @@
 //!   by [`read_snapshot_csv`];
 //! * `DIR/summary.json` — a pretty-printed [`Summary`], written by
 //!   [`write_summary`] and read back by [`read_summary`];
+//! * VTK XML snapshots for ParaView and VisIt ([`write_vtk_particles`],
+//!   [`write_vtk_mesh`], [`write_pvd`]);
 //! * SVG figures of stacked panels, drawn by [`plot_svg`] with the plotters
 //!   SVG backend (text is SVG text, so no font files or system libraries are
 //!   involved).
@@ -27,7 +29,9 @@ mod csv;
 #[cfg(feature = "hdf5")]
 mod hdf5;
 mod plot;
+mod snapshot;
 mod summary;
+mod vtk;
 
 use std::fs;
 use std::io::{self, Write};
@@ -36,12 +40,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 pub use csv::{read_snapshot_csv, snapshot_file_name, write_snapshot_csv, Table};
 #[cfg(feature = "hdf5")]
-pub use hdf5::{write_snapshot_hdf5, Hdf5Header};
+pub use hdf5::{write_mesh_athdf, write_snapshot_hdf5, Hdf5Header};
 pub use plot::{plot_svg, Curve, Panel, Scale, Style};
+pub use snapshot::{snapshot_files, snapshot_name, write_snapshot};
 pub use summary::{
-    read_summary, write_summary, Conservation, Drift, ErrorNorm, SnapshotRecord, StageCount,
-    Summary, SUMMARY_FILE,
+    read_summary, write_summary, Conservation, Drift, ErrorNorm, SnapshotRecord, StageCount, Stop,
+    StopReason, Summary, SUMMARY_FILE,
 };
+pub use vtk::{write_pvd, write_vtk_mesh, write_vtk_particles};
 
 /// Everything that can go wrong while writing or reading an output file.
 ///
@@ -126,6 +132,16 @@ pub enum OutputError {
         /// The figure that was to be written.
         path: PathBuf,
         /// The plotting library's message.
+        message: String,
+    },
+    /// The data given to a snapshot writer do not fit its format (a
+    /// missing column, a wrong dimension, a row count that is not the
+    /// number of cells).
+    #[error("cannot write `{}`: {message}", path.display())]
+    Data {
+        /// The file that was to be written.
+        path: PathBuf,
+        /// What is wrong with the data.
         message: String,
     },
     /// The data given to an HDF5 writer are unusable.

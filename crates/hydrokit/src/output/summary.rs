@@ -103,8 +103,47 @@ pub struct SnapshotRecord {
     /// The simulation time it shows.
     #[serde(deserialize_with = "f64_or_nan")]
     pub time: f64,
-    /// Its file name, relative to the output directory.
+    /// Its file name, relative to the output directory: the file of the
+    /// scene's first format.
     pub file: String,
+    /// Every file of the snapshot, one per format (an HDF5 mesh snapshot
+    /// adds its XDMF file), relative to the output directory.
+    #[serde(default)]
+    pub files: Vec<String>,
+}
+
+/// Why a run stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopReason {
+    /// It reached the scene's end time.
+    EndTime,
+    /// It took its step limit (`numerics.max_steps` or `--max-steps`)
+    /// before the end time.
+    MaxSteps,
+    /// SIGINT, SIGTERM or the caller's flag stopped it after a step.
+    Interrupted,
+    /// It went unstable or failed; the message says how.
+    Error,
+}
+
+/// When and why a run stopped, and the snapshot of its last state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stop {
+    /// Why.
+    pub reason: StopReason,
+    /// Steps taken.
+    pub step: u64,
+    /// The simulation time reached (the last good state's, after an error).
+    #[serde(deserialize_with = "f64_or_nan")]
+    pub time: f64,
+    /// The error or interrupt message, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+    /// The files of the last state's snapshot, when the stop wrote one
+    /// apart from the regular schedule (relative to the output directory).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub snapshot: Vec<String>,
 }
 
 /// What a run did: `DIR/summary.json`.
@@ -141,6 +180,10 @@ pub struct Summary {
     pub errors: Vec<ErrorNorm>,
     /// The snapshots written.
     pub snapshots: Vec<SnapshotRecord>,
+    /// Why and when the run stopped (absent in summaries written before
+    /// hydrokit recorded it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<Stop>,
 }
 
 /// The file name of the summary in an output directory.

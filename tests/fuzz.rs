@@ -331,6 +331,7 @@ fn run_case(text: &str, out: PathBuf) -> Result<Outcome, Defect> {
         name: "fuzz".into(),
         text: text.to_string(),
         rewritten: true,
+        dir: None,
     };
     let Ok(scene) = source.scene() else {
         return Ok(Outcome::Refused);

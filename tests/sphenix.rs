@@ -33,6 +33,7 @@ fn parse(text: String) -> Result<Scene, SceneError> {
         name: "test scene".into(),
         text,
         rewritten: false,
+        dir: None,
     }
     .scene()
 }

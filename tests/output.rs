@@ -7,8 +7,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use hydrokit::output::{
     plot_svg, read_snapshot_csv, read_summary, write_snapshot_csv, write_summary, Conservation,
-    Curve, Drift, ErrorNorm, OutputError, Panel, Scale, SnapshotRecord, StageCount, Style, Summary,
-    Table,
+    Curve, Drift, ErrorNorm, OutputError, Panel, Scale, SnapshotRecord, StageCount, Stop,
+    StopReason, Style, Summary, Table,
 };
 
 /// A fresh directory under the system temporary directory, removed on drop.
@@ -326,7 +326,15 @@ fn summary() -> Summary {
             index: 0,
             time: 0.0,
             file: "snapshot_0000.csv".into(),
+            files: vec!["snapshot_0000.csv".into()],
         }],
+        stop: Some(Stop {
+            reason: StopReason::EndTime,
+            step: 1234,
+            time: 0.2,
+            message: None,
+            snapshot: Vec::new(),
+        }),
     }
 }
 
@@ -356,9 +364,12 @@ fn summary_json_parses_back_with_the_design_keys() {
         "stages",
         "errors",
         "snapshots",
+        "stop",
     ] {
         assert!(v.get(key).is_some(), "missing key {key}");
     }
+    assert_eq!(v["stop"]["reason"], "end-time");
+    assert_eq!(v["snapshots"][0]["files"][0], "snapshot_0000.csv");
     assert_eq!(v["scene"], "sod");
     assert_eq!(v["method"], "sph");
     assert_eq!(v["particles"], 450);
@@ -668,6 +679,7 @@ mod hdf5_snapshots {
             box_size: vec![1.0, 0.5],
             dimension: 2,
             particles: n,
+            periodic: true,
         };
         write_snapshot_hdf5(&path, &header, &t).unwrap();
         assert_eq!(entries(path.parent().unwrap()), ["snapshot_0001.hdf5"]);
@@ -754,6 +766,7 @@ mod hdf5_snapshots {
             box_size: vec![1.0, 1.0],
             dimension: 2,
             particles: 3,
+            periodic: true,
         };
         let cases = [
             (

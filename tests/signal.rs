@@ -9,7 +9,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn hydrokit() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hydrokit"))
+    Command::new(env!("CARGO_BIN_EXE_hydrokit-e2e"))
 }
 
 fn temp(name: &str) -> PathBuf {

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 fn hydrokit() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hydrokit"))
+    Command::new(env!("CARGO_BIN_EXE_hydrokit-e2e"))
 }
 
 fn temp(name: &str) -> PathBuf {

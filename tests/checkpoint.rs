@@ -704,6 +704,7 @@ fn every_built_in_scene_round_trips_through_its_toml() {
             name: name.into(),
             text,
             rewritten: true,
+            dir: None,
         }
         .scene()
         .unwrap();

@@ -1,0 +1,158 @@
+//! One snapshot in every format a scene asks for.
+
+use std::path::{Path, PathBuf};
+
+use super::{write_snapshot_csv, write_vtk_mesh, write_vtk_particles, OutputError, Table};
+use crate::scene::Format;
+use crate::sim::Geometry;
+
+/// The file name of snapshot `index` in `format`: `snapshot_NNNN` with
+/// `.csv`, `.hdf5` (SPH) or `.athdf` (mesh), `.vtp` (SPH) or `.vti` (mesh).
+pub fn snapshot_name(index: usize, format: Format, particles: bool) -> String {
+    let ext = match (format, particles) {
+        (Format::Csv, _) => "csv",
+        (Format::Hdf5, true) => "hdf5",
+        (Format::Hdf5, false) => "athdf",
+        (Format::Vtk, true) => "vtp",
+        (Format::Vtk, false) => "vti",
+    };
+    format!("snapshot_{index:04}.{ext}")
+}
+
+/// The names of the files [`write_snapshot`] writes for snapshot `index`
+/// in `formats`, in its order.
+pub fn snapshot_files(index: usize, formats: &[Format], particles: bool) -> Vec<String> {
+    let mut names = Vec::new();
+    for &format in formats {
+        let name = snapshot_name(index, format, particles);
+        let xdmf = (format == Format::Hdf5 && !particles).then(|| format!("{name}.xdmf"));
+        names.push(name);
+        names.extend(xdmf);
+    }
+    names
+}
+
+/// Writes snapshot `index` of a state (its `table` of columns, the
+/// `geometry` of its domain, the `time` and step `cycle`) into `dir` in
+/// each of `formats`, and returns the files written, in the order of
+/// `formats` (an HDF5 mesh snapshot's XDMF file follows its `.athdf`).
+///
+/// For SPH HDF5 the `h` column is written as SWIFT's smoothing length
+/// (`Geometry::Particles::swift_h_per_h` times hydrokit's h) and a
+/// periodic box as SWIFT's `BoxSize`, positions shifted to its [0, L)
+/// when its lower corner is not 0; an open axis gets the particles'
+/// largest coordinate as its extent.
+///
+/// # Errors
+/// Whatever the format's writer reports; an `hdf5` format in a build
+/// without the `hdf5` feature is [`OutputError::Data`] (scenes refuse it
+/// earlier).
+pub fn write_snapshot(
+    dir: &Path,
+    index: usize,
+    formats: &[Format],
+    time: f64,
+    cycle: u64,
+    geometry: &Geometry,
+    table: &Table,
+) -> Result<Vec<PathBuf>, OutputError> {
+    let particles = matches!(geometry, Geometry::Particles { .. });
+    let mut files = Vec::new();
+    for &format in formats {
+        let path = dir.join(snapshot_name(index, format, particles));
+        match (format, geometry) {
+            (Format::Csv, _) => {
+                write_snapshot_csv(dir, index, table)?;
+            }
+            (Format::Vtk, Geometry::Particles { axes, .. }) => {
+                write_vtk_particles(&path, time, axes.len(), table)?
+            }
+            (
+                Format::Vtk,
+                Geometry::Mesh {
+                    cells,
+                    lower,
+                    upper,
+                    ..
+                },
+            ) => write_vtk_mesh(&path, time, cells, lower, upper, table)?,
+            (Format::Hdf5, _) => {
+                #[cfg(feature = "hdf5")]
+                {
+                    hdf5_snapshot(&path, time, cycle, geometry, table)?;
+                    if !particles {
+                        files.push(path.clone());
+                        let mut xdmf = path.clone().into_os_string();
+                        xdmf.push(".xdmf");
+                        files.push(PathBuf::from(xdmf));
+                        continue;
+                    }
+                }
+                #[cfg(not(feature = "hdf5"))]
+                {
+                    let _ = cycle;
+                    return Err(OutputError::Data {
+                        path,
+                        message: "HDF5 output needs hydrokit built with the `hdf5` feature".into(),
+                    });
+                }
+            }
+        }
+        files.push(path);
+    }
+    Ok(files)
+}
+
+#[cfg(feature = "hdf5")]
+fn hdf5_snapshot(
+    path: &Path,
+    time: f64,
+    cycle: u64,
+    geometry: &Geometry,
+    table: &Table,
+) -> Result<(), OutputError> {
+    use super::{write_mesh_athdf, write_snapshot_hdf5, Hdf5Header};
+    const POSITIONS: [&str; 3] = ["x", "y", "z"];
+    match geometry {
+        Geometry::Mesh {
+            cells,
+            lower,
+            upper,
+            ..
+        } => write_mesh_athdf(path, time, cycle, cells, lower, upper, table),
+        Geometry::Particles {
+            axes,
+            swift_h_per_h,
+        } => {
+            let mut swift = Table::new();
+            let mut box_size = Vec::with_capacity(axes.len());
+            for (name, values) in &table.columns {
+                let axis = POSITIONS.iter().position(|p| p == name);
+                let values = match (axis.and_then(|a| axes.get(a)), name.as_str()) {
+                    (Some(Some((lo, _))), _) if *lo != 0.0 => {
+                        values.iter().map(|x| x - lo).collect()
+                    }
+                    (_, "h") => values.iter().map(|h| h * swift_h_per_h).collect(),
+                    _ => values.clone(),
+                };
+                swift.push(name, values)?;
+            }
+            for (a, bounds) in axes.iter().enumerate() {
+                box_size.push(match bounds {
+                    Some((lo, hi)) => hi - lo,
+                    None => table
+                        .column(POSITIONS[a])
+                        .map_or(1.0, |x| x.iter().fold(f64::MIN_POSITIVE, |m, &v| m.max(v))),
+                });
+            }
+            let header = Hdf5Header {
+                time,
+                box_size,
+                dimension: axes.len(),
+                particles: table.len(),
+                periodic: axes.iter().all(Option::is_some),
+            };
+            write_snapshot_hdf5(path, &header, &swift)
+        }
+    }
+}
