@@ -1,7 +1,7 @@
 """hydrokit's snapshots read by the tools users load them with.
 
 Run by .ci/run inside the virtual environment it makes (h5py, swiftsimio,
-yt, tomli-w), with a hydrokit binary built with the `hdf5` feature:
+yt, tomli-w, pandas), with a hydrokit binary built with the `hdf5` feature:
 
     python .ci/readers.py path/to/hydrokit WORKDIR
 
@@ -18,6 +18,7 @@ yt, tomli-w), with a hydrokit binary built with the `hdf5` feature:
 3. Initial conditions written by h5py in the SWIFT layout, made from the
    particles of a built-in generator (the initial snapshot of a run), are run
    by `hydrokit run` to the same final state as the built-in generator.
+4. The README's Python snippets run.
 
 Each check prints one line; any failure raises and exits non-zero.
 """
@@ -227,4 +228,26 @@ close("IC file run: final x", b["x"], a["x"], 1e-12)
 close("IC file run: final rho", b["rho"], a["rho"], 1e-12)
 close("IC file run: final vx", b["vx"] + 1.0, a["vx"] + 1.0, 1e-12)
 close("IC file run: final u", b["u"], a["u"], 1e-12)
+
+# 4. The README's Python snippets, run as a newcomer would after
+#    `hydrokit run sod` with HDF5 output (the initial-conditions snippet
+#    gets arrays of its own).
+import re
+
+snippets = WORK / "readme"
+snippets.mkdir(exist_ok=True)
+subprocess.run([str(HYDROKIT), "run", "sod", "-q", "--set", 'output.formats=["csv","hdf5"]'],
+               check=True, cwd=snippets)
+readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+assert len(blocks) >= 3, f"{len(blocks)} Python snippets in the README"
+import os
+
+os.chdir(snippets)
+k = 16
+for i, block in enumerate(blocks):
+    namespace = {"x": (np.arange(k) + 0.5) / k, "y": np.full(k, 0.5), "vx": np.zeros(k),
+                 "vy": np.zeros(k), "m": np.full(k, 1.0 / k), "u": np.full(k, 1.5)}
+    exec(compile(block, f"README.md python snippet {i + 1}", "exec"), namespace)
+    print(f"ok   README Python snippet {i + 1} of {len(blocks)} runs")
 print("all reader checks passed")
