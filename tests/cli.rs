@@ -133,6 +133,14 @@ fn an_unstable_run_stops_with_the_step_particle_and_quantity_and_keeps_its_last_
     for (name, values) in &last.columns {
         assert!(values.iter().all(|v| v.is_finite()), "{name} not finite");
     }
+    // The summary says why and when it stopped, and where the state is.
+    let summary = hydrokit::output::read_summary(&out.join("summary.json")).unwrap();
+    let stop = summary.stop.expect("a stop record");
+    assert_eq!(stop.reason, hydrokit::output::StopReason::Error);
+    assert_eq!(stop.snapshot, ["snapshot_9999.csv"]);
+    assert_eq!(stop.step, summary.steps);
+    let message = stop.message.unwrap_or_default();
+    assert!(message.contains("timestep collapse at step"), "{message}");
     // FTCS advection grows without bound: the growth check stops it,
     // naming the cell and the quantity.
     let out = temp("unstable-ftcs");

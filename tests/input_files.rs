@@ -616,7 +616,7 @@ mod hdf5_files {
     }
 
     #[test]
-    fn an_athdf_snapshot_restarts_to_the_same_bits() {
+    fn an_athdf_snapshot_restarts_as_its_csv_does() {
         let dir = TempDir::new("athdf");
         let sets = [
             "initial.resolution=24",
