@@ -192,6 +192,31 @@ fn bad_csv_particle_files_name_the_file_column_and_row() {
         &message,
         &["p.txt", "cannot tell the format from the extension"],
     );
+    // A box with its lower corner elsewhere (the built-in Sedov blast's
+    // [-1/2, 1/2)): refused from 0, read with `origin`.
+    let centred: String = std::iter::once("x,vx,m,u\n".to_string())
+        .chain((0..64).map(|k| format!("{},0,0.015625,1.5\n", (k as f64 + 0.5) / 64.0 - 0.5)))
+        .collect();
+    let centred = centred.as_str();
+    let message = refused(SPH_1D, "p.csv", centred, box1);
+    assert_says(
+        &message,
+        &[
+            "line 2 (row 0)",
+            "-0.4921875 lies outside the periodic box [0, 1)",
+            "give initial.origin",
+        ],
+    );
+    let dir = TempDir::new("origin");
+    fs::write(dir.path().join("p.csv"), centred).unwrap();
+    let scene = file_scene(
+        dir.path(),
+        SPH_1D,
+        "path = \"p.csv\"\nbox = [1.0]\norigin = [-0.5]",
+        "",
+    )
+    .unwrap();
+    build(&scene).unwrap();
     // Scene keys that do not fit the file generator.
     let message = refused(SPH_1D, "p.csv", GOOD_1D, "box = [1.0, 1.0]");
     assert_says(&message, &["initial.box", "must be 1 finite lengths > 0"]);
@@ -556,6 +581,27 @@ mod hdf5_files {
                 "1.25 lies outside the periodic box [0, 1) (the file's BoxSize)",
             ],
         );
+        let m = refused_hdf5(|f, _| {
+            let h = f.group("Header").unwrap();
+            h.new_attr::<i32>()
+                .shape(1)
+                .create("NumFilesPerSnapshot")
+                .unwrap()
+                .write_raw(&[2])
+                .unwrap();
+        });
+        assert_says(&m, &["attribute /Header/NumFilesPerSnapshot", "is 2"]);
+        let m = refused_hdf5(|_, p| {
+            let mut ids: Vec<u64> = (1..=64).collect();
+            ids[4] = 1 << 60;
+            p.new_dataset::<u64>()
+                .shape(64)
+                .create("ParticleIDs")
+                .unwrap()
+                .write_raw(&ids)
+                .unwrap();
+        });
+        assert_says(&m, &["dataset /PartType0/ParticleIDs, row 4", "2^53"]);
         // A truncated file.
         let dir = TempDir::new("truncated");
         let path = dir.path().join("ic.hdf5");
@@ -649,8 +695,34 @@ mod hdf5_files {
             let e = max_relative(a.column(col).unwrap(), b.column(col).unwrap());
             assert!(e < 1e-12, "{col}: {e:e}");
         }
-        // A refined file is refused by name.
+        // A NaN in the cell data is named by variable, block and cell.
         let path = dir.path().join("first/snapshot_0001.athdf");
+        let nan = dir.path().join("nan.athdf");
+        fs::copy(&path, &nan).unwrap();
+        {
+            let file = hdf5::File::open_rw(&nan).unwrap();
+            let prim = file.dataset("prim").unwrap();
+            let mut values = prim.read_raw::<f64>().unwrap();
+            values[24 * 3 + 5] = f64::NAN;
+            prim.write_raw(&values).unwrap();
+        }
+        let bad = file_scene(
+            dir.path(),
+            head,
+            "path = \"nan.athdf\"\nboundary = \"outflow\"",
+            tail,
+        )
+        .unwrap();
+        let m = build(&bad).err().unwrap().to_string();
+        assert_says(
+            &m,
+            &[
+                "nan.athdf",
+                "dataset /prim, variable `rho`, block 0, cell (5, 3, 0)",
+                "NaN is not finite",
+            ],
+        );
+        // A refined file is refused by name.
         let file = hdf5::File::open_rw(&path).unwrap();
         file.delete_attr("MaxLevel").unwrap();
         file.new_attr::<i32>()

@@ -14,7 +14,7 @@
 //! spacing makes the density jump (Price 2012, §5.1), so no particle
 //! carries a mass discontinuity.
 
-use crate::input::{file_format, read_particles, InputError, InputFormat, Thermal};
+use crate::input::{file_format, position_location, read_particles, InputError, Thermal};
 use crate::scene::{Initial, Lattice, TubeState};
 use hydrokit_exact::gresho::GreshoChan;
 use hydrokit_grid::SimBox;
@@ -349,9 +349,10 @@ pub struct FileParticles<const D: usize> {
 
 /// Reads `initial = { generator = "file", ... }` for a `D`-D SPH scene.
 ///
-/// The box is the scene's `box`, else the file's `BoxSize`; it is periodic
-/// as the scene's `periodic` says, else as the file says, else whenever a
-/// box is known. A particle outside a periodic box [0, L) is an error
+/// The box is the scene's `box` (from `origin`, by default 0), else the
+/// file's `BoxSize` from 0; it is periodic as the scene's `periodic` says,
+/// else when the scene gives a box, else as the file says, else whenever
+/// the file has a box. A particle outside a periodic box [0, L) is an error
 /// naming its row. Without smoothing lengths in the file, each particle's
 /// first guess is η (V/N)^(1/d) over the box's volume (the particles'
 /// bounding box when open), which the h–ρ iteration then converges.
@@ -365,6 +366,7 @@ pub fn file_particles<const D: usize>(
         path,
         format,
         box_size,
+        origin,
         periodic,
         ..
     } = initial
@@ -377,7 +379,14 @@ pub fn file_particles<const D: usize>(
     let n = data.len();
     let from_file = box_size.is_none() && data.box_size.is_some();
     let lengths = box_size.clone().or(data.box_size.clone());
-    let periodic = periodic.or(data.periodic).unwrap_or(lengths.is_some());
+    let periodic = periodic
+        .or(box_size.is_some().then_some(true))
+        .or(data.periodic)
+        .unwrap_or(lengths.is_some());
+    let mut lo = [0.0; D];
+    if let Some(o) = origin {
+        lo.copy_from_slice(&o[..D]);
+    }
     let x: Vec<SVector<f64, D>> = (0..n)
         .map(|k| SVector::<f64, D>::from_fn(|a, _| data.x[k * D + a]))
         .collect();
@@ -393,18 +402,9 @@ pub fn file_particles<const D: usize>(
         )
         .to_string()),
         (true, Some(l)) => {
-            let mut hi = [0.0; D];
-            hi.copy_from_slice(&l[..D]);
+            let hi: [f64; D] = std::array::from_fn(|a| lo[a] + l[a]);
             for (k, xk) in x.iter().enumerate() {
-                if let Some(a) = (0..D).find(|&a| !(xk[a] >= 0.0 && xk[a] < hi[a])) {
-                    let location = match kind {
-                        InputFormat::Csv => {
-                            format!("column `{}`, line {} (row {k})", ["x", "y", "z"][a], k + 2)
-                        }
-                        InputFormat::Hdf5 => {
-                            format!("dataset /PartType0/Coordinates, row {k}, component {a}")
-                        }
-                    };
+                if let Some(a) = (0..D).find(|&a| !(xk[a] >= lo[a] && xk[a] < hi[a])) {
                     let source = if from_file {
                         "the file's BoxSize"
                     } else {
@@ -412,16 +412,16 @@ pub fn file_particles<const D: usize>(
                     };
                     return Err(InputError::new(
                         path,
-                        Some(location),
+                        Some(position_location(kind, k, a)),
                         format!(
-                            "{} lies outside the periodic box [0, {}) ({source}); wrap the particles into the box or set initial.periodic = false",
-                            xk[a], hi[a]
+                            "{} lies outside the periodic box [{}, {}) ({source}); wrap the particles into the box, give initial.origin, or set initial.periodic = false",
+                            xk[a], lo[a], hi[a]
                         ),
                     )
                     .to_string());
                 }
             }
-            SimBox::periodic([0.0; D], hi).map_err(|e| e.to_string())?
+            SimBox::periodic(lo, hi).map_err(|e| e.to_string())?
         }
     };
     let h = match &data.h {

@@ -7,9 +7,9 @@ use crate::checkpoint::{
     Checkpoint, CheckpointError, CheckpointEvery, DriverState, CHECKPOINT_FILE,
 };
 use crate::output::{
-    plot_svg, snapshot_files, write_pvd, write_snapshot, write_summary, Conservation, Curve, Drift,
-    ErrorNorm, OutputError, Panel, SnapshotRecord, StageCount, Stop, StopReason, Style, Summary,
-    Table,
+    plot_svg, snapshot_files, snapshot_name, write_pvd, write_snapshot, write_summary,
+    Conservation, Curve, Drift, ErrorNorm, OutputError, Panel, SnapshotRecord, StageCount, Stop,
+    StopReason, Style, Summary, Table,
 };
 use crate::scene::{Format, Method, Scene, Source};
 use crate::sim::{Comparison, Conserved, SimError, Simulation};
@@ -302,15 +302,11 @@ impl<'a> Driver<'a> {
             });
             self.files.extend(files.iter().cloned());
             if formats.contains(&Format::Vtk) {
+                let particles = self.scene.method == Method::Sph;
                 let series: Vec<(f64, String)> = self
                     .records
                     .iter()
-                    .flat_map(|r| {
-                        r.files
-                            .iter()
-                            .filter(|f| f.ends_with(".vtp") || f.ends_with(".vti"))
-                            .map(|f| (r.time, f.clone()))
-                    })
+                    .map(|r| (r.time, snapshot_name(r.index, Format::Vtk, particles)))
                     .collect();
                 let pvd = dir.join(PVD_FILE);
                 write_pvd(&pvd, &series)?;
@@ -487,8 +483,24 @@ impl<'a> Driver<'a> {
         }
     }
 
-    /// Steps to the end time (or the step limit), then the summary.
+    /// Steps to the end time (or the step limit), then the summary. A
+    /// snapshot or checkpoint that cannot be written stops the run with a
+    /// summary saying so (best effort: the file system may be what failed).
     fn go(mut self) -> Result<RunReport, RunError> {
+        match self.advance() {
+            Ok(stop) => self.finish(stop),
+            Err(e) => {
+                if matches!(e, RunError::Output(_) | RunError::Checkpoint(_)) {
+                    let stop = self.stop(StopReason::Error, Some(e.to_string()), &[]);
+                    let _ = self.write_stop_summary(stop);
+                }
+                Err(e)
+            }
+        }
+    }
+
+    /// The stepping loop of [`Driver::go`]: how the run stopped.
+    fn advance(&mut self) -> Result<Stop, RunError> {
         let max_steps = self.options.max_steps.or(self.scene.numerics.max_steps);
         let t_end = self.scene.t_end;
         let bar = progress_bar(self.options.progress, &self.scene);
@@ -544,7 +556,8 @@ impl<'a> Driver<'a> {
         if let Some(bar) = &bar {
             bar.finish_and_clear();
         }
-        if self.interrupted() {
+        // A signal during the last step leaves a finished run finished.
+        if self.interrupted() && self.sim.time() < t_end {
             return Err(self.interrupt());
         }
         // Stopped by the step limit before the end: the last state, and a
@@ -562,7 +575,7 @@ impl<'a> Driver<'a> {
         } else {
             self.stop(StopReason::EndTime, None, &[])
         };
-        self.finish(stop)
+        Ok(stop)
     }
 
     /// The summary of the run so far, ending with `stop`; `comparisons` are

@@ -289,13 +289,19 @@ pub enum Initial {
         /// `.hdf5`, `.h5`, `.athdf`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
         format: Option<crate::input::InputFormat>,
-        /// SPH: the periodic box [0, L) per axis, overriding the file's
-        /// `BoxSize`.
+        /// SPH: the periodic box's extent L per axis, overriding the file's
+        /// `BoxSize`; the box is [origin, origin + L).
         #[serde(default, rename = "box", skip_serializing_if = "Option::is_none")]
         box_size: Option<Vec<f64>>,
-        /// SPH: whether the box is periodic. Default: the file's
-        /// `InitialConditions:periodic` where it has one, else periodic
-        /// when a box is known (from `box` or the file) and open without.
+        /// SPH: the periodic box's lower corner (default 0 on every axis,
+        /// as in SWIFT; `[-0.5, -0.5]` for a snapshot of the built-in
+        /// Sedov blast, whose box is [-½, ½)²).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        origin: Option<Vec<f64>>,
+        /// SPH: whether the box is periodic. Default: periodic when the
+        /// scene gives `box`; else the file's `InitialConditions:periodic`
+        /// where it has one; else periodic when the file has a box and
+        /// open without.
         #[serde(default, skip_serializing_if = "Option::is_none")]
         periodic: Option<bool>,
         /// Mesh: the boundary of every axis, `periodic` (the default),
@@ -1151,10 +1157,23 @@ impl Scene {
             Initial::File {
                 path,
                 box_size,
+                origin,
                 periodic,
                 boundary,
                 ..
             } => {
+                if let Some(o) = &origin {
+                    if o.len() != self.dimension || o.iter().any(|c| !c.is_finite()) {
+                        return Err(bad(
+                            "initial.origin",
+                            format!("{o:?}"),
+                            &format!(
+                                "must be {} finite coordinates (the periodic box's lower corner)",
+                                self.dimension
+                            ),
+                        ));
+                    }
+                }
                 if path.trim().is_empty() {
                     return Err(bad("initial.path", format!("{path:?}"), "must name a file"));
                 }
@@ -1172,6 +1191,7 @@ impl Scene {
                 }
                 let sph_only = [
                     ("initial.box", box_size.is_some()),
+                    ("initial.origin", origin.is_some()),
                     ("initial.periodic", periodic.is_some()),
                 ];
                 match self.method {

@@ -121,8 +121,14 @@ fn is_sphenix(scene: &Scene) -> bool {
 /// 3-D: 1.2348 × 2.195775 / 3 = 0.9038).
 fn sphenix_eta<K: Kernel<D>, const D: usize>() -> f64 {
     const SWIFT_ETA: f64 = 1.2348;
-    let sigma = (K::SECOND_MOMENT / D as f64).sqrt();
-    SWIFT_ETA / (2.0 * sigma)
+    SWIFT_ETA / swift_h_per_h::<K, D>()
+}
+
+/// SWIFT's smoothing length per hydrokit h for kernel `K`: SWIFT's h is
+/// 2σ with σ² = ∫ r² W dV / d the kernel's variance (Dehnen & Aly 2012,
+/// §2.1), so 2 (SECOND_MOMENT/d)^½.
+fn swift_h_per_h<K: Kernel<D>, const D: usize>() -> f64 {
+    2.0 * (K::SECOND_MOMENT / D as f64).sqrt()
 }
 
 impl<const D: usize> KernelVisitor<D> for Builder<'_> {
@@ -340,7 +346,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             EosKind::Isothermal => Eos::isothermal(ph.sound_speed.unwrap_or(1.0)),
         }
         .map_err(|e| SimError::Build(e.to_string()))?;
-        let swift_h_per_h = 2.0 * (K::SECOND_MOMENT / D as f64).sqrt();
+        let swift_h_per_h = swift_h_per_h::<K, D>();
         let (setup, given, file_ids): (ParticleSetup<D>, _, _) = match &scene.initial {
             Initial::File { .. } => {
                 let f = file_particles::<D>(&scene.initial, eta, swift_h_per_h)
@@ -1284,6 +1290,10 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
                 };
                 for x in &mut xs {
                     *x = lo + (*x - lo).rem_euclid(l);
+                    // rem_euclid of a tiny negative offset rounds to l.
+                    if *x >= lo + l {
+                        *x = lo;
+                    }
                 }
             }
             cols.push((name.to_string(), xs));
@@ -1324,7 +1334,7 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
                     Axis::Open => None,
                 })
                 .collect(),
-            swift_h_per_h: 2.0 * (K::SECOND_MOMENT / D as f64).sqrt(),
+            swift_h_per_h: swift_h_per_h::<K, D>(),
         }
     }
     fn conserved(&self) -> Conserved {

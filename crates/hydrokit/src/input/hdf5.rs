@@ -7,7 +7,8 @@ use ::hdf5::types::{FixedAscii, VarLenAscii, VarLenUnicode};
 use ::hdf5::{File, Group, H5Type};
 
 use super::{
-    check_particles, check_values, Field, InputError, MeshData, ParticleData, Range, Rows, Thermal,
+    check_particles, position_location, violation, Field, InputError, InputFormat, MeshData,
+    ParticleData, Range, Thermal,
 };
 
 fn open(path: &Path) -> Result<File, InputError> {
@@ -169,6 +170,16 @@ pub fn read_particles_hdf5(
             )
         })?,
     };
+    let files = attr::<i64>(path, &header, "/Header", "NumFilesPerSnapshot")?
+        .and_then(|f| f.first().copied())
+        .unwrap_or(1);
+    if files > 1 {
+        return Err(InputError::new(
+            path,
+            Some("attribute /Header/NumFilesPerSnapshot".into()),
+            format!("is {files}: a snapshot split over several files cannot be read; join its files into one first"),
+        ));
+    }
     let n = usize::try_from(counts.first().copied().unwrap_or(0)).unwrap_or(usize::MAX);
     if n == 0 {
         return Err(InputError::new(
@@ -255,6 +266,17 @@ pub fn read_particles_hdf5(
     let h = first_of::<f64>(path, &part, &["SmoothingLength", "SmoothingLengths"], n, 1)?;
     let h_name = h.as_ref().map_or("SmoothingLength", |(_, name)| name);
     let ids = dataset::<u64>(path, &part, "ParticleIDs", n, 1)?;
+    // IDs travel with the particles as f64 columns: exact below 2^53.
+    if let Some(k) = ids
+        .as_ref()
+        .and_then(|ids| ids.iter().position(|&i| i >= 1 << 53))
+    {
+        return Err(InputError::new(
+            path,
+            Some(format!("dataset /PartType0/ParticleIDs, row {k}")),
+            "is 2^53 or more: hydrokit keeps IDs below 2^53 (exact in its f64 columns)",
+        ));
+    }
     let data = ParticleData {
         dimension,
         x,
@@ -268,7 +290,7 @@ pub fn read_particles_hdf5(
     };
     check_particles(path, &data, |field, k, a| {
         let (name, component) = match field {
-            Field::Position => ("Coordinates", Some(a)),
+            Field::Position => return position_location(InputFormat::Hdf5, k, a),
             Field::Velocity => ("Velocities", Some(a)),
             Field::Mass => ("Masses", None),
             Field::Thermal => (thermal_name, None),
@@ -348,9 +370,62 @@ pub fn read_mesh_athdf(path: &Path, dimension: usize) -> Result<MeshData, InputE
     let cells: Vec<usize> = size[..dimension].iter().map(|&s| s as usize).collect();
     let nb = blocks as usize;
     let bs: Vec<usize> = block.iter().map(|&b| b as usize).collect();
+    // The blocks must tile the root grid: each axis a whole number of
+    // blocks, as many blocks as that makes, and no more cells than memory
+    // can take (checked before anything is allocated).
+    let tiles: Option<usize> = (0..3).try_fold(1usize, |t, a| {
+        let n = if a < dimension { cells[a] } else { 1 };
+        (n % bs[a] == 0).then(|| t.checked_mul(n / bs[a])).flatten()
+    });
+    let total = cells.iter().try_fold(1usize, |t, &n| t.checked_mul(n));
+    let per_block = bs[0] * bs[1] * bs[2];
+    let (Some(tiles), Some(total)) = (tiles, total) else {
+        return Err(InputError::new(
+            path,
+            Some("attribute /MeshBlockSize".into()),
+            format!("is {block:?}: it must divide RootGridSize {size:?} on every axis"),
+        ));
+    };
+    if tiles != nb {
+        return Err(InputError::new(
+            path,
+            Some("attribute /NumMeshBlocks".into()),
+            format!("is {nb}, but {block:?} blocks tile the {size:?} root grid {tiles} times"),
+        ));
+    }
     let locations = dataset::<i64>(path, root, "LogicalLocations", nb, 3)?.ok_or_else(|| {
         InputError::new(path, Some("dataset /LogicalLocations".into()), "is missing")
     })?;
+    // Each block's first cell (flat, x fastest), checked once.
+    let mut origins = Vec::with_capacity(nb);
+    for b in 0..nb {
+        let loc = &locations[3 * b..3 * b + 3];
+        let start: Option<Vec<usize>> = (0..3)
+            .map(|a| {
+                let l = usize::try_from(loc[a]).ok()?;
+                let g = l.checked_mul(bs[a])?;
+                let n = if a < dimension { cells[a] } else { 1 };
+                (g + bs[a] <= n).then_some(g)
+            })
+            .collect();
+        let Some(start) = start else {
+            return Err(InputError::new(
+                path,
+                Some(format!("dataset /LogicalLocations, row {b}")),
+                format!("block at {loc:?} lies outside the root grid {size:?}"),
+            ));
+        };
+        origins.push(start);
+    }
+    let flat = |g: [usize; 3]| -> usize {
+        let mut flat = 0;
+        let mut stride = 1;
+        for a in 0..dimension {
+            flat += g[a] * stride;
+            stride *= cells[a];
+        }
+        flat
+    };
     // Which dataset and slot holds each variable.
     let datasets = text_list(path, root, "DatasetNames")?;
     let counts = ints("NumVariables")?;
@@ -365,9 +440,9 @@ pub fn read_mesh_athdf(path: &Path, dimension: usize) -> Result<MeshData, InputE
             k += 1;
         }
     }
-    let total: usize = cells.iter().product();
-    let per_block = bs[0] * bs[1] * bs[2];
-    let read = |var: &str| -> Result<Vec<f64>, InputError> {
+    // Each dataset is read once, whatever number of variables it holds.
+    let mut read_sets: std::collections::HashMap<String, Vec<f64>> = Default::default();
+    let mut read = |var: &str, range: Range| -> Result<Vec<f64>, InputError> {
         let (name, slot, count) = slots.get(var).cloned().ok_or_else(|| {
             InputError::new(
                 path,
@@ -375,95 +450,77 @@ pub fn read_mesh_athdf(path: &Path, dimension: usize) -> Result<MeshData, InputE
                 format!("has no `{var}` (variables: [{}])", variables.join(", ")),
             )
         })?;
-        let ds = root.dataset(&name).map_err(|e| {
-            InputError::new(
-                path,
-                Some(format!("dataset /{name}")),
-                format!("unreadable: {e}"),
-            )
-        })?;
-        let wanted = [count, nb, bs[2], bs[1], bs[0]];
-        if ds.shape() != wanted {
-            return Err(InputError::new(
-                path,
-                Some(format!("dataset /{name}")),
-                format!(
-                    "has shape {:?}, but the attributes need {wanted:?}",
-                    ds.shape()
-                ),
-            ));
+        if !read_sets.contains_key(&name) {
+            let ds = root.dataset(&name).map_err(|e| {
+                InputError::new(
+                    path,
+                    Some(format!("dataset /{name}")),
+                    format!("unreadable: {e}"),
+                )
+            })?;
+            let wanted = [count, nb, bs[2], bs[1], bs[0]];
+            if ds.shape() != wanted {
+                return Err(InputError::new(
+                    path,
+                    Some(format!("dataset /{name}")),
+                    format!(
+                        "has shape {:?}, but the attributes need {wanted:?}",
+                        ds.shape()
+                    ),
+                ));
+            }
+            let all = ds.read_raw::<f64>().map_err(|e| {
+                InputError::new(
+                    path,
+                    Some(format!("dataset /{name}")),
+                    format!("unreadable (truncated file?): {e}"),
+                )
+            })?;
+            read_sets.insert(name.clone(), all);
         }
-        let all = ds.read_raw::<f64>().map_err(|e| {
-            InputError::new(
-                path,
-                Some(format!("dataset /{name}")),
-                format!("unreadable (truncated file?): {e}"),
-            )
-        })?;
-        let mut out = vec![f64::NAN; total];
-        for b in 0..nb {
-            let loc = &locations[3 * b..3 * b + 3];
+        let all = &read_sets[&name];
+        let mut out = vec![0.0; total];
+        let mut covered = vec![false; total];
+        for (b, start) in origins.iter().enumerate() {
             let base = (slot * nb + b) * per_block;
             for kz in 0..bs[2] {
                 for ky in 0..bs[1] {
                     for kx in 0..bs[0] {
-                        let g = [
-                            loc[0] as usize * bs[0] + kx,
-                            loc[1] as usize * bs[1] + ky,
-                            loc[2] as usize * bs[2] + kz,
-                        ];
-                        if (0..dimension).any(|a| g[a] >= cells[a]) {
+                        let value = all[base + (kz * bs[1] + ky) * bs[0] + kx];
+                        if let Some(why) = violation(value, range) {
                             return Err(InputError::new(
                                 path,
-                                Some(format!("dataset /LogicalLocations, row {b}")),
-                                format!("block at {loc:?} lies outside the root grid {cells:?}"),
+                                Some(format!(
+                                    "dataset /{name}, variable `{var}`, block {b}, cell ({kx}, {ky}, {kz})"
+                                )),
+                                format!("{value} {why}"),
                             ));
                         }
-                        let mut flat = 0;
-                        let mut stride = 1;
-                        for a in 0..dimension {
-                            flat += g[a] * stride;
-                            stride *= cells[a];
-                        }
-                        out[flat] = all[base + (kz * bs[1] + ky) * bs[0] + kx];
+                        let c = flat([start[0] + kx, start[1] + ky, start[2] + kz]);
+                        out[c] = value;
+                        covered[c] = true;
                     }
                 }
             }
         }
-        if let Some(c) = out.iter().position(|v| v.is_nan()) {
+        if let Some(c) = covered.iter().position(|&done| !done) {
             return Err(InputError::new(
                 path,
-                Some(format!("dataset /{name}")),
+                Some("dataset /LogicalLocations".into()),
                 format!("the mesh blocks leave cell {c} (flat, x fastest) uncovered"),
             ));
         }
         Ok(out)
     };
-    let rho = read("rho")?;
-    let p = read("press")?;
+    let rho = read("rho", Range::Positive)?;
+    let p = read("press", Range::Positive)?;
     let vels: Vec<Vec<f64>> = (1..=dimension)
-        .map(|a| read(&format!("vel{a}")))
+        .map(|a| read(&format!("vel{a}"), Range::Finite))
         .collect::<Result<_, _>>()?;
-    let cell_rows = Rows::Dataset("rho (cell, flat, x fastest)");
-    check_values(path, "rho", cell_rows, &rho, Range::Positive)?;
-    check_values(
-        path,
-        "press",
-        Rows::Dataset("press (cell, flat, x fastest)"),
-        &p,
-        Range::Positive,
-    )?;
     let mut v = Vec::with_capacity(total * dimension);
     for c in 0..total {
         v.extend(vels.iter().map(|col| col[c]));
     }
-    check_values(
-        path,
-        "vel",
-        Rows::Dataset("vel1..3 (value, cell-major)"),
-        &v,
-        Range::Finite,
-    )?;
     Ok(MeshData {
         cells,
         lower,

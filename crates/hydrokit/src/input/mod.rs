@@ -5,11 +5,11 @@
 //!   per unit mass), `A` (entropic function, P = A ρ^γ) or `p` (pressure);
 //!   optional `h` (hydrokit's smoothing length, the initial guess of the
 //!   h–ρ iteration) and `id`; any other column is ignored — or from HDF5 in
-//!   the SWIFT/GADGET layout (feature `hdf5`, [`read_particles_hdf5`]).
+//!   the SWIFT/GADGET layout (feature `hdf5`, `read_particles_hdf5`).
 //!   Every hydrokit SPH snapshot is valid input.
 //! * Mesh from CSV of cell centres `x` (`y`, `z`) with `rho`, `vx`…, `p` on
 //!   a complete uniform grid, rows in any order, or from an Athena++ `.athdf`
-//!   file (feature `hdf5`, [`read_mesh_athdf`]). Every hydrokit mesh snapshot
+//!   file (feature `hdf5`, `read_mesh_athdf`). Every hydrokit mesh snapshot
 //!   is valid input.
 //!
 //! Every value is checked: a missing column or dataset, a value that is not
@@ -124,22 +124,13 @@ pub struct MeshData {
     pub p: Vec<f64>,
 }
 
-/// How a row is named in messages: a CSV line or an HDF5 element.
+/// How a CSV row is named in messages: row k is on line k + 2.
 #[derive(Debug, Clone, Copy)]
-pub(crate) enum Rows<'a> {
-    /// CSV: row k is on line k + 2.
-    Csv,
-    /// HDF5: row k of the dataset named.
-    #[cfg_attr(not(feature = "hdf5"), allow(dead_code))]
-    Dataset(&'a str),
-}
+pub(crate) struct Rows;
 
-impl Rows<'_> {
+impl Rows {
     pub(crate) fn at(&self, column: &str, k: usize) -> String {
-        match self {
-            Rows::Csv => format!("column `{column}`, line {} (row {k})", k + 2),
-            Rows::Dataset(name) => format!("dataset {name}, row {k}"),
-        }
+        format!("column `{column}`, line {} (row {k})", k + 2)
     }
 }
 
@@ -154,33 +145,44 @@ pub(crate) enum Range {
     NonNegative,
 }
 
-/// Checks every value of a column.
+/// Why `v` is out of `range`, if it is.
+fn violation(v: f64, range: Range) -> Option<&'static str> {
+    if !v.is_finite() {
+        return Some("is not finite");
+    }
+    match range {
+        Range::Positive if v <= 0.0 => Some("must be > 0"),
+        Range::NonNegative if v < 0.0 => Some("must be >= 0"),
+        _ => None,
+    }
+}
+
+/// Checks every value of a CSV column.
 pub(crate) fn check_values(
     path: &Path,
     column: &str,
-    rows: Rows,
     values: &[f64],
     range: Range,
 ) -> Result<(), InputError> {
     for (k, &v) in values.iter().enumerate() {
-        let why = if !v.is_finite() {
-            Some("is not finite")
-        } else {
-            match range {
-                Range::Positive if v <= 0.0 => Some("must be > 0"),
-                Range::NonNegative if v < 0.0 => Some("must be >= 0"),
-                _ => None,
-            }
-        };
-        if let Some(why) = why {
+        if let Some(why) = violation(v, range) {
             return Err(InputError::new(
                 path,
-                Some(rows.at(column, k)),
+                Some(Rows.at(column, k)),
                 format!("{v} {why}"),
             ));
         }
     }
     Ok(())
+}
+
+/// Where component `a` of particle `k`'s position is in a file of `format`
+/// (the CSV column and line, or the HDF5 dataset's row and component).
+pub fn position_location(format: InputFormat, k: usize, a: usize) -> String {
+    match format {
+        InputFormat::Csv => Rows.at(AXES[a], k),
+        InputFormat::Hdf5 => format!("dataset /PartType0/Coordinates, row {k}, component {a}"),
+    }
 }
 
 /// A field of [`ParticleData`], for naming where a bad value is.
@@ -226,16 +228,7 @@ pub(crate) fn check_particles(
     for (field, values, range) in ranges {
         let Some(values) = values else { continue };
         for (k, &v) in values.iter().enumerate() {
-            let why = if !v.is_finite() {
-                Some("is not finite")
-            } else {
-                match range {
-                    Range::Positive if v <= 0.0 => Some("must be > 0"),
-                    Range::NonNegative if v < 0.0 => Some("must be >= 0"),
-                    _ => None,
-                }
-            };
-            if let Some(why) = why {
+            if let Some(why) = violation(v, range) {
                 return Err(bad(field, k, 0, format!("{v} {why}")));
             }
         }
@@ -379,7 +372,7 @@ pub fn read_particles_csv(path: &Path, dimension: usize) -> Result<ParticleData,
                     } else {
                         Err(InputError::new(
                             path,
-                            Some(Rows::Csv.at("id", k)),
+                            Some(Rows.at("id", k)),
                             format!("{i} is not a non-negative integer"),
                         ))
                     }
@@ -400,14 +393,14 @@ pub fn read_particles_csv(path: &Path, dimension: usize) -> Result<ParticleData,
     };
     check_particles(path, &data, |field, k, a| {
         let name = match field {
-            Field::Position => AXES[a],
+            Field::Position => return position_location(InputFormat::Csv, k, a),
             Field::Velocity => VELOCITIES[a],
             Field::Mass => "m",
             Field::Thermal => thermal_name,
             Field::SmoothingLength => "h",
             Field::Id => "id",
         };
-        Rows::Csv.at(name, k)
+        Rows.at(name, k)
     })?;
     Ok(data)
 }
@@ -420,12 +413,16 @@ fn axis_grid(
     name: &str,
     values: &[f64],
 ) -> Result<(usize, f64, f64, Vec<usize>), InputError> {
-    check_values(path, name, Rows::Csv, values, Range::Finite)?;
+    check_values(path, name, values, Range::Finite)?;
     let mut sorted = values.to_vec();
     sorted.sort_by(f64::total_cmp);
     let (first, last) = (sorted[0], sorted[sorted.len() - 1]);
     let extent = last - first;
-    let tolerance = 1e-9 * extent.abs().max(first.abs()).max(f64::MIN_POSITIVE);
+    // Centres closer than a millionth of the mean row spacing, or than a
+    // few rounding steps of their magnitude, are one centre.
+    let tolerance = (1e-6 * extent / values.len() as f64)
+        .max(8.0 * f64::EPSILON * first.abs().max(last.abs()))
+        .max(f64::MIN_POSITIVE);
     let mut centres = vec![first];
     for &c in &sorted[1..] {
         if c - centres[centres.len() - 1] > tolerance {
@@ -495,15 +492,29 @@ pub fn read_mesh_csv(path: &Path, dimension: usize) -> Result<MeshData, InputErr
         upper.push(first + (n as f64 - 0.5) * dx);
         indices.push(index);
     }
-    let total: usize = cells.iter().product();
     let rows = table.len();
+    // Far more cells than rows cannot be a mesh with a few cells left out
+    // (a diagonal line of rows in 3-D, say): refuse before allocating it.
+    let total = cells
+        .iter()
+        .try_fold(1usize, |t, &n| t.checked_mul(n))
+        .filter(|&t| t <= rows.saturating_mul(8).max(64))
+        .ok_or_else(|| {
+            InputError::new(
+                path,
+                None,
+                format!(
+                    "{rows} rows cannot fill a {cells:?} mesh: the cell centres of a uniform mesh must appear once each"
+                ),
+            )
+        })?;
     let mut row_of = vec![usize::MAX; total];
     for k in 0..rows {
         let mut flat = 0;
         let mut stride = 1;
-        for a in 0..dimension {
-            flat += indices[a][k] * stride;
-            stride *= cells[a];
+        for (index, n) in indices.iter().zip(&cells) {
+            flat += index[k] * stride;
+            stride *= n;
         }
         if row_of[flat] != usize::MAX {
             return Err(InputError::new(
@@ -549,14 +560,12 @@ pub fn read_mesh_csv(path: &Path, dimension: usize) -> Result<MeshData, InputErr
     check_values(
         path,
         "rho",
-        Rows::Csv,
         column(path, &table, "rho", "densities")?,
         Range::Positive,
     )?;
     check_values(
         path,
         "p",
-        Rows::Csv,
         column(path, &table, "p", "pressures")?,
         Range::Positive,
     )?;
@@ -564,7 +573,6 @@ pub fn read_mesh_csv(path: &Path, dimension: usize) -> Result<MeshData, InputErr
         check_values(
             path,
             n,
-            Rows::Csv,
             column(path, &table, n, "velocities")?,
             Range::Finite,
         )?;

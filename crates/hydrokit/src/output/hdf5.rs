@@ -423,7 +423,7 @@ fn athena_name(column: &str) -> &str {
 /// The variables of a mesh snapshot in the order written: `rho`, `press`,
 /// `vel1`–`vel3` (zero-filled beyond the mesh's dimension), then every
 /// other column but the cell centres under its own name.
-fn mesh_variables<'a>(table: &'a Table, d: usize) -> Vec<(String, Option<&'a [f64]>)> {
+fn mesh_variables(table: &Table, d: usize) -> Vec<(String, Option<&[f64]>)> {
     let mut vars: Vec<(String, Option<&[f64]>)> = vec![
         ("rho".into(), table.column("rho")),
         ("press".into(), table.column("p")),

@@ -1,5 +1,7 @@
-//! Files a run leaves behind: CSV snapshots, the JSON summary, SVG plots and
-//! (behind the `hdf5` feature) SWIFT/GADGET-style HDF5 snapshots.
+//! Files a run leaves behind: snapshots in each of a scene's
+//! `output.formats` ([`write_snapshot`]: CSV, VTK XML and, behind the `hdf5`
+//! feature, SPH in the SWIFT/GADGET HDF5 layout and meshes in Athena++'s
+//! `.athdf` layout with XDMF), the JSON summary and SVG plots.
 //!
 //! The layouts follow DESIGN.md, "Interfaces outside the crates":
 //!

@@ -2,7 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{write_snapshot_csv, write_vtk_mesh, write_vtk_particles, OutputError, Table};
+use super::{
+    snapshot_file_name, write_snapshot_csv, write_vtk_mesh, write_vtk_particles, OutputError, Table,
+};
 use crate::scene::Format;
 use crate::sim::Geometry;
 
@@ -10,7 +12,7 @@ use crate::sim::Geometry;
 /// `.csv`, `.hdf5` (SPH) or `.athdf` (mesh), `.vtp` (SPH) or `.vti` (mesh).
 pub fn snapshot_name(index: usize, format: Format, particles: bool) -> String {
     let ext = match (format, particles) {
-        (Format::Csv, _) => "csv",
+        (Format::Csv, _) => return snapshot_file_name(index),
         (Format::Hdf5, true) => "hdf5",
         (Format::Hdf5, false) => "athdf",
         (Format::Vtk, true) => "vtp",
@@ -40,8 +42,10 @@ pub fn snapshot_files(index: usize, formats: &[Format], particles: bool) -> Vec<
 /// For SPH HDF5 the `h` column is written as SWIFT's smoothing length
 /// (`Geometry::Particles::swift_h_per_h` times hydrokit's h) and a
 /// periodic box as SWIFT's `BoxSize`, positions shifted to its [0, L)
-/// when its lower corner is not 0; an open axis gets the particles'
-/// largest coordinate as its extent.
+/// when its lower corner is not 0. SWIFT's layout has no open axes: an
+/// open axis gets the particles' largest coordinate as its extent, and
+/// particles at negative coordinates (an open domain centred on 0, such
+/// as Noh's) lie outside the [0, BoxSize) that yt assumes.
 ///
 /// # Errors
 /// Whatever the format's writer reports; an `hdf5` format in a build
@@ -62,7 +66,8 @@ pub fn write_snapshot(
         let path = dir.join(snapshot_name(index, format, particles));
         match (format, geometry) {
             (Format::Csv, _) => {
-                write_snapshot_csv(dir, index, table)?;
+                files.push(write_snapshot_csv(dir, index, table)?);
+                continue;
             }
             (Format::Vtk, Geometry::Particles { axes, .. }) => {
                 write_vtk_particles(&path, time, axes.len(), table)?
@@ -129,9 +134,18 @@ fn hdf5_snapshot(
             for (name, values) in &table.columns {
                 let axis = POSITIONS.iter().position(|p| p == name);
                 let values = match (axis.and_then(|a| axes.get(a)), name.as_str()) {
-                    (Some(Some((lo, _))), _) if *lo != 0.0 => {
-                        values.iter().map(|x| x - lo).collect()
-                    }
+                    (Some(Some((lo, hi))), _) if *lo != 0.0 => values
+                        .iter()
+                        .map(|x| {
+                            // Shifted into [0, L): a rounding up to L wraps to 0.
+                            let s = x - lo;
+                            if s >= hi - lo {
+                                0.0
+                            } else {
+                                s
+                            }
+                        })
+                        .collect(),
                     (_, "h") => values.iter().map(|h| h * swift_h_per_h).collect(),
                     _ => values.clone(),
                 };
