@@ -5,40 +5,15 @@
 //! cases (SWIFT/GADGET particles, Athena++ meshes) need `--features hdf5`.
 
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
 
 use hydrokit::output::{read_snapshot_csv, read_summary, StopReason, Table};
 use hydrokit::run::{build, run, RunOptions, STOP_SNAPSHOT};
 use hydrokit::scene::{Scene, Source};
 
 mod common;
+use common::TempDir;
 
-/// A fresh directory, removed on drop unless KEEP_OUTPUT is set.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        static N: AtomicUsize = AtomicUsize::new(0);
-        let n = N.fetch_add(1, Ordering::Relaxed);
-        let dir =
-            std::env::temp_dir().join(format!("hydrokit-input-{tag}-{}-{n}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-    fn path(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if std::env::var_os("KEEP_OUTPUT").is_none() {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
-}
 
 /// A scene whose `[initial]` reads `file` (relative to `dir`), with the
 /// rest of the TOML given.

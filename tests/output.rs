@@ -2,8 +2,7 @@
 //! plots, through the public API and the files on disk.
 
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::Path;
 
 use hydrokit::output::{
     plot_svg, read_snapshot_csv, read_summary, write_snapshot_csv, write_summary, Conservation,
@@ -11,31 +10,8 @@ use hydrokit::output::{
     StopReason, Style, Summary, Table,
 };
 
-/// A fresh directory under the system temporary directory, removed on drop.
-struct TempDir(PathBuf);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        static N: AtomicUsize = AtomicUsize::new(0);
-        let n = N.fetch_add(1, Ordering::Relaxed);
-        let dir =
-            std::env::temp_dir().join(format!("hydrokit-output-{tag}-{}-{n}", std::process::id()));
-        let _ = fs::remove_dir_all(&dir);
-        fs::create_dir_all(&dir).unwrap();
-        TempDir(dir)
-    }
-    fn path(&self) -> &Path {
-        &self.0
-    }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if std::env::var_os("KEEP_OUTPUT").is_none() {
-            let _ = fs::remove_dir_all(&self.0);
-        }
-    }
-}
+mod common;
+use common::TempDir;
 
 /// The names of the entries of `dir`, sorted.
 fn entries(dir: &Path) -> Vec<String> {

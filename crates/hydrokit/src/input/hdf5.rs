@@ -7,7 +7,7 @@ use ::hdf5::types::{FixedAscii, VarLenAscii, VarLenUnicode};
 use ::hdf5::{File, Group, H5Type};
 
 use super::{
-    check_particles, position_location, violation, Field, InputError, InputFormat, MeshData,
+    check_particles, position_location, rows_of, violation, Field, InputError, InputFormat, MeshData,
     ParticleData, Range, Thermal,
 };
 
@@ -517,10 +517,7 @@ pub fn read_mesh_athdf(path: &Path, dimension: usize) -> Result<MeshData, InputE
     let vels: Vec<Vec<f64>> = (1..=dimension)
         .map(|a| read(&format!("vel{a}"), Range::Finite))
         .collect::<Result<_, _>>()?;
-    let mut v = Vec::with_capacity(total * dimension);
-    for c in 0..total {
-        v.extend(vels.iter().map(|col| col[c]));
-    }
+    let v = rows_of(&vels, total);
     Ok(MeshData {
         cells,
         lower,

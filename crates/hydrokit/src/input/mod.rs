@@ -318,12 +318,32 @@ fn interleave(
         .iter()
         .map(|n| column(path, table, n, what))
         .collect::<Result<_, _>>()?;
-    let n = table.len();
-    let mut out = Vec::with_capacity(n * names.len());
-    for k in 0..n {
-        out.extend(cols.iter().map(|c| c[k]));
+    Ok(rows_of(&cols, table.len()))
+}
+
+/// A CSV file's table, with at least one row and the coordinate columns of
+/// `dimension` axes; `what` names the rows (particles or cells).
+fn read_table(path: &Path, dimension: usize, what: &str) -> Result<Table, InputError> {
+    let table = read_snapshot_csv(path).map_err(|e| csv_error(path, e))?;
+    if table.is_empty() {
+        return Err(InputError::new(
+            path,
+            None,
+            format!("no {what} (a header line and no rows)"),
+        ));
     }
-    Ok(out)
+    coordinate_dimension(path, &table, dimension)?;
+    Ok(table)
+}
+
+/// `columns[a][c]` as one vector per cell or particle: `columns.len()`
+/// values per row, rows in order.
+pub(crate) fn rows_of<C: AsRef<[f64]>>(columns: &[C], rows: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(rows * columns.len());
+    for c in 0..rows {
+        out.extend(columns.iter().map(|col| col.as_ref()[c]));
+    }
+    out
 }
 
 /// Reads SPH particles from a CSV file with named columns (see the module
@@ -332,15 +352,7 @@ fn interleave(
 /// # Errors
 /// An [`InputError`] naming the file and the line, column or row.
 pub fn read_particles_csv(path: &Path, dimension: usize) -> Result<ParticleData, InputError> {
-    let table = read_snapshot_csv(path).map_err(|e| csv_error(path, e))?;
-    if table.is_empty() {
-        return Err(InputError::new(
-            path,
-            None,
-            "no particles (a header line and no rows)",
-        ));
-    }
-    coordinate_dimension(path, &table, dimension)?;
+    let table = read_table(path, dimension, "particles")?;
     let x = interleave(path, &table, &AXES[..dimension], "positions")?;
     let v = interleave(path, &table, &VELOCITIES[..dimension], "velocities")?;
     let m = column(path, &table, "m", "masses")?.to_vec();
@@ -464,15 +476,7 @@ fn axis_grid(
 /// # Errors
 /// An [`InputError`] naming the file and the line, column or cell.
 pub fn read_mesh_csv(path: &Path, dimension: usize) -> Result<MeshData, InputError> {
-    let table = read_snapshot_csv(path).map_err(|e| csv_error(path, e))?;
-    if table.is_empty() {
-        return Err(InputError::new(
-            path,
-            None,
-            "no cells (a header line and no rows)",
-        ));
-    }
-    coordinate_dimension(path, &table, dimension)?;
+    let table = read_table(path, dimension, "cells")?;
     let mut cells = Vec::new();
     let mut lower = Vec::new();
     let mut upper = Vec::new();
@@ -577,10 +581,7 @@ pub fn read_mesh_csv(path: &Path, dimension: usize) -> Result<MeshData, InputErr
             Range::Finite,
         )?;
     }
-    let mut v = Vec::with_capacity(total * dimension);
-    for c in 0..total {
-        v.extend(vels.iter().map(|col| col[c]));
-    }
+    let v = rows_of(&vels, total);
     Ok(MeshData {
         cells,
         lower,

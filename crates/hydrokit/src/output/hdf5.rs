@@ -196,15 +196,7 @@ pub fn write_snapshot_hdf5(
     }
     let tmp = temporary_path(path);
     let result = (|| {
-        let h5 = |action: &str| {
-            let action = action.to_string();
-            let path = path.to_path_buf();
-            move |source| OutputError::Hdf5 {
-                action,
-                path,
-                source,
-            }
-        };
+        let h5 = |action: &str| library_error(path, action);
         let file = File::create(&tmp).map_err(h5("creating the file"))?;
         write_header(&file, header, n).map_err(h5("writing /Header"))?;
         let part = file
@@ -257,6 +249,17 @@ pub fn write_snapshot_hdf5(
         let _ = fs::remove_file(&tmp);
     }
     result
+}
+
+/// The HDF5 library's error while `action` on `path`.
+fn library_error(path: &Path, action: &str) -> impl FnOnce(::hdf5::Error) -> OutputError {
+    let action = action.to_string();
+    let path = path.to_path_buf();
+    move |source| OutputError::Hdf5 {
+        action,
+        path,
+        source,
+    }
 }
 
 /// Interleaves `d` columns into N × 3 row-major data, zero-padded.
@@ -536,15 +539,7 @@ pub fn write_mesh_athdf(
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         ensure_dir(parent)?;
     }
-    let h5 = |action: &str| {
-        let action = action.to_string();
-        let path = path.to_path_buf();
-        move |source| OutputError::Hdf5 {
-            action,
-            path,
-            source,
-        }
-    };
+    let h5 = |action: &str| library_error(path, action);
     let tmp = temporary_path(path);
     let result = (|| {
         let file = File::create(&tmp).map_err(h5("creating the file"))?;
