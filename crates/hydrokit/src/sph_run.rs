@@ -237,7 +237,7 @@ fn box_from_array<const D: usize>(state: &SimState, key: &str) -> Result<SimBox<
 /// Δt_max offered by [`Simulation::dt`] in block mode is at most
 /// 2^`CAP_BIN` times the smallest particle step.
 /// Deeper hierarchies save few more force evaluations (on the 2-D Sedov
-/// test of `tests/block.rs`, 24% of the global step's at 2^3, 21% at
+/// test of `tests/e2e/block.rs`, 24% of the global step's at 2^3, 21% at
 /// 2^6) while each big step re-lists and re-bins every particle.
 const CAP_BIN: u32 = 3;
 /// Bins the scheduler keeps below 2^-`CAP_BIN` Δt_max, for criteria that

@@ -3,7 +3,7 @@
 //! formulation, Sod still converges to the exact solution, and the scene
 //! refuses the combinations the scheme does not support, naming the key.
 
-mod common;
+use crate::common;
 use common::scene;
 use hydrokit::run::{build, run, RunOptions};
 use hydrokit::scene::Source;

@@ -11,7 +11,7 @@ use hydrokit::output::{read_snapshot_csv, read_summary, StopReason, Table};
 use hydrokit::run::{build, run, RunOptions, STOP_SNAPSHOT};
 use hydrokit::scene::{Scene, Source};
 
-mod common;
+use crate::common;
 use common::TempDir;
 
 

@@ -10,7 +10,7 @@ use hydrokit::output::{
     StopReason, Style, Summary, Table,
 };
 
-mod common;
+use crate::common;
 use common::TempDir;
 
 /// The names of the entries of `dir`, sorted.

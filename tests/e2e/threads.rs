@@ -4,7 +4,7 @@
 //! SPH with viscosity and each switch, with and without block timesteps,
 //! and for the mesh.
 
-mod common;
+use crate::common;
 use common::scene;
 use hydrokit::run::build;
 use hydrokit::scene::Scene;

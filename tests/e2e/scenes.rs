@@ -1,7 +1,7 @@
 //! Every built-in scene parses and runs; the pipeline holds only the
 //! stages a scene needs; bad input gives one-line errors naming the key.
 
-mod common;
+use crate::common;
 use hydrokit::run::{run, RunOptions};
 use hydrokit::scene::{Source, BUILT_IN};
 

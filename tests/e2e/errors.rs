@@ -5,7 +5,7 @@
 //! unstable run in `cli.rs`; the scene errors of the parser and the
 //! validator in `scenes.rs`).
 
-mod common;
+use crate::common;
 use common::scene;
 use hydrokit::checkpoint::CheckpointError;
 use hydrokit::output::OutputError;

@@ -3,7 +3,7 @@
 //! zero velocity everywhere, a vacuum in a Riemann problem, and a timestep
 //! collapsing below the floor (an error naming the particle or cell).
 
-mod common;
+use crate::common;
 use common::scene;
 use hydrokit::exact::riemann::{solve, Primitive as P1};
 use hydrokit::grid::SimBox;

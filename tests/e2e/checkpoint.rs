@@ -4,7 +4,7 @@
 //! and summary; truncated, corrupted and misfit files are refused with a
 //! typed error naming the file.
 
-mod common;
+use crate::common;
 use common::scene;
 use hydrokit::checkpoint::{
     self, Checkpoint, CheckpointError, CheckpointEvery, ScheduleError, CHECKPOINT_FILE,
