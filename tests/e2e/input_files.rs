@@ -14,7 +14,6 @@ use hydrokit::scene::{Scene, Source};
 use crate::common;
 use common::TempDir;
 
-
 /// A scene whose `[initial]` reads `file` (relative to `dir`), with the
 /// rest of the TOML given.
 fn file_scene(dir: &Path, head: &str, initial: &str, tail: &str) -> Result<Scene, String> {

@@ -2,7 +2,6 @@
 //! and a snapshot and exits with status 130; `hydrokit resume` then ends
 //! byte for byte where the uninterrupted run ends.
 
-
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};

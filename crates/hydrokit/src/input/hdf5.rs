@@ -7,8 +7,8 @@ use ::hdf5::types::{FixedAscii, VarLenAscii, VarLenUnicode};
 use ::hdf5::{File, Group, H5Type};
 
 use super::{
-    check_particles, position_location, rows_of, violation, Field, InputError, InputFormat, MeshData,
-    ParticleData, Range, Thermal,
+    check_particles, position_location, rows_of, violation, Field, InputError, InputFormat,
+    MeshData, ParticleData, Range, Thermal,
 };
 
 fn open(path: &Path) -> Result<File, InputError> {
