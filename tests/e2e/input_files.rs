@@ -374,6 +374,15 @@ fn a_run_stopped_by_its_step_limit_writes_its_last_state_and_says_why() {
     }
     let last = read_snapshot_csv(&dir.path().join(&names[0])).unwrap();
     assert_eq!(last.len(), report.summary.particles.unwrap());
+    let text = hydrokit::run::summary_text(&report.summary, None);
+    assert!(
+        text.contains("stopped at step 3") && text.contains("stopped by the step limit (3 steps)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("last state in snapshot_9997.csv, snapshot_9997.vtp"),
+        "{text}"
+    );
     let on_disk = read_summary(&dir.path().join("summary.json")).unwrap();
     assert_eq!(on_disk.stop, Some(stop));
     // The regular snapshots list both formats, and the VTK collection

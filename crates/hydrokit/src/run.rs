@@ -755,6 +755,23 @@ pub fn summary_text(s: &Summary, out: Option<&Path>) -> String {
             .collect::<Vec<_>>()
             .join(", ")
     );
+    if let Some(stop) = s
+        .stop
+        .as_ref()
+        .filter(|st| st.reason != StopReason::EndTime)
+    {
+        t += &format!(
+            "stopped at step {}, t = {:.6}: {}{}\n",
+            stop.step,
+            stop.time,
+            stop.message.as_deref().unwrap_or("before the end time"),
+            if stop.snapshot.is_empty() {
+                String::new()
+            } else {
+                format!("; last state in {}", stop.snapshot.join(", "))
+            }
+        );
+    }
     if let Some(dir) = out {
         t += &format!("outputs in {}\n", dir.display());
     }
