@@ -3,16 +3,11 @@
 
 use hydrokit::output::{read_snapshot_csv, read_summary};
 use std::path::PathBuf;
-use std::process::Command;
 
-fn hydrokit() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hydrokit-e2e"))
-}
+use crate::common::cli as hydrokit;
 
 fn temp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hydrokit-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    crate::common::fresh_dir("cli", name)
 }
 
 #[test]

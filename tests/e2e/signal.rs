@@ -6,14 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn hydrokit() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hydrokit-e2e"))
-}
+use crate::common::cli as hydrokit;
 
 fn temp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hydrokit-sig-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+    crate::common::fresh_dir("sig", name)
 }
 
 /// A run long enough to interrupt (several seconds in a test build).

@@ -5,6 +5,7 @@
 
 use hydrokit::scene::{Scene, Source};
 use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// A fresh directory under the system temporary directory, removed on drop
@@ -43,4 +44,18 @@ pub fn scene(name: &str, sets: &[&str]) -> Scene {
         .and_then(|s| s.with_overrides(&sets))
         .and_then(|s| s.scene())
         .unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// The hydrokit CLI (`hydrokit::cli::main`) as a process: the root
+/// package's `hydrokit-e2e` binary.
+pub fn cli() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hydrokit-e2e"))
+}
+
+/// A path under the system temporary directory, named by `tag`, `name` and
+/// the process, with nothing there yet (the CLI run given it creates it).
+pub fn fresh_dir(tag: &str, name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hydrokit-{tag}-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
 }

@@ -124,14 +124,9 @@ pub struct MeshData {
     pub p: Vec<f64>,
 }
 
-/// How a CSV row is named in messages: row k is on line k + 2.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Rows;
-
-impl Rows {
-    pub(crate) fn at(&self, column: &str, k: usize) -> String {
-        format!("column `{column}`, line {} (row {k})", k + 2)
-    }
+/// Where row `k` of CSV column `column` is: row k is on line k + 2.
+pub(crate) fn csv_row(column: &str, k: usize) -> String {
+    format!("column `{column}`, line {} (row {k})", k + 2)
 }
 
 /// What a value must be.
@@ -168,7 +163,7 @@ pub(crate) fn check_values(
         if let Some(why) = violation(v, range) {
             return Err(InputError::new(
                 path,
-                Some(Rows.at(column, k)),
+                Some(csv_row(column, k)),
                 format!("{v} {why}"),
             ));
         }
@@ -180,7 +175,7 @@ pub(crate) fn check_values(
 /// (the CSV column and line, or the HDF5 dataset's row and component).
 pub fn position_location(format: InputFormat, k: usize, a: usize) -> String {
     match format {
-        InputFormat::Csv => Rows.at(AXES[a], k),
+        InputFormat::Csv => csv_row(AXES[a], k),
         InputFormat::Hdf5 => format!("dataset /PartType0/Coordinates, row {k}, component {a}"),
     }
 }
@@ -384,7 +379,7 @@ pub fn read_particles_csv(path: &Path, dimension: usize) -> Result<ParticleData,
                     } else {
                         Err(InputError::new(
                             path,
-                            Some(Rows.at("id", k)),
+                            Some(csv_row("id", k)),
                             format!("{i} is not a non-negative integer"),
                         ))
                     }
@@ -412,7 +407,7 @@ pub fn read_particles_csv(path: &Path, dimension: usize) -> Result<ParticleData,
             Field::SmoothingLength => "h",
             Field::Id => "id",
         };
-        Rows.at(name, k)
+        csv_row(name, k)
     })?;
     Ok(data)
 }
