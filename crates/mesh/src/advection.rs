@@ -551,6 +551,7 @@ impl<const D: usize> System for MolRate<'_, D> {
             g.g,
             &self.boundaries,
             false,
+            &[[false; 2]; D],
         );
         let coef: [f64; D] = std::array::from_fn(|d| 1.0 / self.dx[d]);
         let v = self.velocity;

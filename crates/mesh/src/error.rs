@@ -164,4 +164,18 @@ pub enum MeshError {
     /// A time-integration error that is not an instability.
     #[error("time integration: {0}")]
     Time(String),
+    /// A mesh that cannot be cut into the blocks asked for.
+    #[error("block decomposition: {0}")]
+    Decomposition(String),
+    /// The exchange between blocks failed, or a block does not fit its
+    /// solver.
+    #[error("block exchange: {0}")]
+    Halo(String),
+    /// Another block's step failed; this block's state is unchanged (the
+    /// failing block's error names the cell).
+    #[error("step {step} failed on another block; this block's state is unchanged")]
+    Remote {
+        /// Index of the failing step.
+        step: u64,
+    },
 }

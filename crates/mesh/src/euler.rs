@@ -26,12 +26,13 @@ use std::collections::BTreeSet;
 use rayon::prelude::*;
 
 use crate::advection::{MolIntegrator, Steppers};
+use crate::halo::{skip_of, Halo};
 use crate::limiter::{Limiter, McSlope, MinmodSlope, SuperbeeSlope, VanLeerSlope};
 use crate::mesh::{Boundary, Mesh};
 use crate::pencil::{
-    combine, earliest, face_task, face_task_sides, fill_ghosts_rows, gather, primitive_task,
-    run_tasks, scatter, side_values, update_task, ChunkSolver, ConstantRecon, Lanes, LinearRecon,
-    Recon, Rows, Settle, Settled, SidesSolver, CH,
+    combine, earliest, face_task, face_task_sides, fill_axis_rows, fill_ghosts_rows, gather,
+    primitive_task, run_tasks, scatter, side_values, slab_runs, update_task, ChunkSolver,
+    ConstantRecon, Lanes, LinearRecon, Recon, Rows, Settle, Settled, SidesSolver, CH,
 };
 use crate::simd::{kernel, Isa};
 use crate::stencil::Geom;
@@ -267,6 +268,19 @@ impl<const D: usize> EulerState<D> {
         gamma: f64,
         f: impl Fn([f64; D]) -> Primitive<D>,
     ) -> Result<Self, MeshError> {
+        Self::from_cells(mesh, ghosts, gamma, |idx| f(mesh.centre(idx)))
+    }
+
+    /// A state from primitive values f(cell index) with `ghosts` layers
+    /// (a block of a larger mesh takes its values from the whole mesh's
+    /// cells, so they are the same bits as there). Every density and
+    /// pressure must be finite and > 0, velocities finite.
+    pub fn from_cells(
+        mesh: Mesh<D>,
+        ghosts: usize,
+        gamma: f64,
+        f: impl Fn([usize; D]) -> Primitive<D>,
+    ) -> Result<Self, MeshError> {
         check_gamma(gamma)?;
         let shape = crate::Field::zeros(mesh, ghosts)?;
         let geom = Geom::of(&shape);
@@ -280,7 +294,7 @@ impl<const D: usize> EulerState<D> {
         };
         for flat in 0..mesh.cells() {
             let idx = mesh.unflatten(flat);
-            let w = f(mesh.centre(idx));
+            let w = f(idx);
             for (name, value, positive) in [("rho", w.rho, true), ("p", w.p, true)]
                 .into_iter()
                 .chain(w.v.iter().map(|&v| ("v", v, false)))
@@ -372,6 +386,48 @@ impl<const D: usize> EulerState<D> {
             });
         }
         self.u.copy_from_slice(data);
+        self.stamp = fresh_stamp();
+        Ok(())
+    }
+
+    /// The conserved values of the interior cells, D + 2 per cell,
+    /// x fastest: the state without its ghosts (what checkpoints keep, and
+    /// what the blocks of a cut mesh gather).
+    pub fn interior(&self) -> Vec<f64> {
+        let nvar = nv(D);
+        let mut out = Vec::with_capacity(self.mesh.cells() * nvar);
+        for task in 0..interior_segments(&self.geom) {
+            let cells = interior_segment(&self.geom, task);
+            out.extend_from_slice(&self.u[cells.start * nvar..cells.end * nvar]);
+        }
+        out
+    }
+
+    /// Overwrites the interior with values laid out as
+    /// [`EulerState::interior`] returns them (a restart); every value must
+    /// be finite. Ghosts are filled by the next step.
+    pub fn set_interior(&mut self, data: &[f64]) -> Result<(), MeshError> {
+        let nvar = nv(D);
+        if data.len() != self.mesh.cells() * nvar {
+            return Err(MeshError::Length {
+                what: "Euler state interior",
+                got: data.len(),
+                expected: self.mesh.cells() * nvar,
+            });
+        }
+        if let Some(k) = data.iter().position(|v| !v.is_finite()) {
+            return Err(MeshError::NonFiniteValue {
+                cell: self.mesh.unflatten(k / nvar).to_vec(),
+                value: data[k],
+            });
+        }
+        let mut at = 0;
+        for task in 0..interior_segments(&self.geom) {
+            let cells = interior_segment(&self.geom, task);
+            let len = (cells.end - cells.start) * nvar;
+            self.u[cells.start * nvar..cells.end * nvar].copy_from_slice(&data[at..at + len]);
+            at += len;
+        }
         self.stamp = fresh_stamp();
         Ok(())
     }
@@ -992,9 +1048,76 @@ impl<const D: usize> Euler<D> {
                 needed: self.scheme.ghosts(),
             });
         }
+        self.advance(state, dt, None)
+    }
+
+    /// Advances block `state` by `dt` as one block of a mesh cut into
+    /// several (see [`Halo`]): the same step as [`Euler::step`], with the
+    /// sides that border other blocks exchanged through `halo` before every
+    /// sweep. Every block calls it with the same `dt`; each ends with the
+    /// same steps taken, and a failure anywhere leaves every block's state
+    /// unchanged (the failing block returns its error, naming the cell in
+    /// the whole mesh's indices, the others [`MeshError::Remote`]). The
+    /// solver's mesh must be the block's (see [`Mesh::block`]).
+    pub fn step_in(
+        &mut self,
+        state: &mut EulerState<D>,
+        dt: f64,
+        halo: &mut dyn Halo<D>,
+    ) -> Result<(), MeshError> {
+        self.check_block(halo)?;
+        self.advance(state, dt, Some(halo))
+    }
+
+    /// The CFL timestep of the whole mesh from one of its blocks: the
+    /// smallest of the blocks' [`Euler::dt`] (a global reduction, exact).
+    pub fn dt_in(
+        &self,
+        state: &EulerState<D>,
+        cfl: f64,
+        halo: &mut dyn Halo<D>,
+    ) -> Result<f64, MeshError> {
+        self.check_block(halo)?;
+        let local = self.dt(state, cfl);
+        // Positive finite timesteps order as their bit patterns; 0 stands
+        // for a block whose own timestep failed.
+        let mine = local.as_ref().map_or(0, |dt| dt.to_bits());
+        let least = halo.min(mine)?;
+        match local {
+            Err(e) => Err(e),
+            Ok(_) if least == 0 => Err(MeshError::Remote { step: self.steps }),
+            Ok(_) => Ok(f64::from_bits(least)),
+        }
+    }
+
+    fn check_block(&self, halo: &dyn Halo<D>) -> Result<(), MeshError> {
+        let block = halo.block();
+        if block.n != self.mesh.n() {
+            return Err(MeshError::Halo(format!(
+                "the block has {:?} cells, the solver's mesh {:?}",
+                block.n,
+                self.mesh.n()
+            )));
+        }
+        let g = self.scheme.ghosts();
+        if let Some(d) = (0..D).find(|&d| block.neighbour[d] != [false; 2] && block.n[d] < g) {
+            return Err(MeshError::Halo(format!(
+                "the block has {} cells on axis {d}, fewer than the scheme's {g} ghost layers",
+                block.n[d]
+            )));
+        }
+        Ok(())
+    }
+
+    fn advance(
+        &mut self,
+        state: &mut EulerState<D>,
+        dt: f64,
+        halo: Option<&mut dyn Halo<D>>,
+    ) -> Result<(), MeshError> {
         match self.scheme.stepping {
-            Stepping::VanLeer => self.van_leer(state, dt)?,
-            Stepping::Mol(integrator) => self.mol(state, integrator, dt)?,
+            Stepping::VanLeer => self.van_leer(state, dt, halo)?,
+            Stepping::Mol(integrator) => self.mol(state, integrator, dt, halo)?,
         }
         self.steps += 1;
         Ok(())
@@ -1021,7 +1144,12 @@ impl<const D: usize> Euler<D> {
         Ok(steps)
     }
 
-    fn van_leer(&mut self, state: &mut EulerState<D>, dt: f64) -> Result<(), MeshError> {
+    fn van_leer(
+        &mut self,
+        state: &mut EulerState<D>,
+        dt: f64,
+        mut halo: Option<&mut dyn Halo<D>>,
+    ) -> Result<(), MeshError> {
         let geom = state.geom;
         let (gamma, dx, step, isa) = (self.gamma, self.mesh.dx(), self.steps, self.isa);
         let rows = Rows {
@@ -1031,7 +1159,7 @@ impl<const D: usize> Euler<D> {
         let len = state.u.len();
         // The caller's ghost cells are filled as before (checkpoints store
         // them); the sweeps read the ghosts of the primitive arrays.
-        fill_ghosts_euler::<D>(&mut state.u, &geom, &self.boundaries);
+        fill_ghosts_euler::<D>(&mut state.u, &geom, &self.boundaries, &skip_of(&halo));
         let work = &mut self.work;
         for buf in [&mut work.w0, &mut work.wh, &mut work.wn, &mut work.next] {
             buf.resize(len, 0.0);
@@ -1050,8 +1178,19 @@ impl<const D: usize> Euler<D> {
             primitives::<D>(&geom, rows, isa, gamma, &dx, &state.u, &mut work.w0, how);
             work.w0_stamp = Some(state.stamp);
         }
-        fill_ghosts_rows::<D>(&mut work.w0, &geom, rows, &self.boundaries);
+        fill_rows::<D>(
+            &mut work.w0,
+            &geom,
+            rows,
+            &self.boundaries,
+            reborrow(&mut halo),
+        )?;
         let flux_error = |(o, d, m)| riemann_error(&geom, step, o, d, m);
+        // A block's failure does not end its step early: the other blocks
+        // wait for its exchanges. It finishes them, then all agree.
+        // The failure and the stage it came in (0, 1: predictor fluxes and
+        // update; 2, 3: corrector), the order a whole-mesh step meets them.
+        let mut failed: Option<(u64, MeshError)> = None;
         // Predictor: first-order fluxes, half step, straight to primitives.
         // The face states are cells, so an HLL-family solver takes each
         // cell's E, c, √ρ, h computed once rather than per face.
@@ -1062,54 +1201,79 @@ impl<const D: usize> Euler<D> {
             sides_faces::<D>(&geom, rows, isa, gamma, solver, sides, &mut work.flux);
         } else {
             let recon = Reconstruction::Constant;
-            faces::<D>(
-                &geom,
-                rows,
-                isa,
-                gamma,
-                solver,
-                recon,
-                &work.w0,
-                &mut work.flux,
-            )
-            .map_err(flux_error)?;
+            let w0 = &work.w0;
+            if let Err(e) = faces::<D>(&geom, rows, isa, gamma, solver, recon, w0, &mut work.flux) {
+                failed = Some((0, flux_error(e)));
+            }
         }
-        let coef: [f64; D] = std::array::from_fn(|d| 0.5 * dt / dx[d]);
-        let how = Settle {
-            check: true,
-            rate: false,
-        };
-        let consts = (gamma, &dx, coef);
-        let (flux, wh) = (&work.flux, &mut work.wh);
-        let (bad, _) = update::<D>(&geom, rows, isa, consts, &state.u, flux, wh, &mut [], how);
-        if let Some((o, q, v)) = bad {
-            return Err(negative(&geom, step, o, q, v));
+        if failed.is_none() {
+            let coef: [f64; D] = std::array::from_fn(|d| 0.5 * dt / dx[d]);
+            let how = Settle {
+                check: true,
+                rate: false,
+            };
+            let consts = (gamma, &dx, coef);
+            let (flux, wh) = (&work.flux, &mut work.wh);
+            let (bad, _) = update::<D>(&geom, rows, isa, consts, &state.u, flux, wh, &mut [], how);
+            if let Some((o, q, v)) = bad {
+                failed = Some((1, negative(&geom, step, o, q, v)));
+            }
+        }
+        if halo.is_none() {
+            if let Some((_, e)) = failed.take() {
+                return Err(e);
+            }
         }
         // Corrector: reconstructed fluxes of the half-step state, full step,
         // with the check and the CFL rate of the new state.
-        fill_ghosts_rows::<D>(&mut work.wh, &geom, rows, &self.boundaries);
-        let recon = self.scheme.reconstruction;
-        faces::<D>(
+        fill_rows::<D>(
+            &mut work.wh,
             &geom,
             rows,
-            isa,
-            gamma,
-            solver,
-            recon,
-            &work.wh,
-            &mut work.flux,
-        )
-        .map_err(flux_error)?;
+            &self.boundaries,
+            reborrow(&mut halo),
+        )?;
+        let recon = self.scheme.reconstruction;
         let coef: [f64; D] = std::array::from_fn(|d| dt / dx[d]);
-        let how = Settle {
-            check: true,
-            rate: true,
-        };
-        let consts = (gamma, &dx, coef);
-        let (flux, wn, next) = (&work.flux, &mut work.wn, &mut work.next);
-        let (mut bad, mut rate) =
-            update::<D>(&geom, rows, isa, consts, &state.u, flux, wn, next, how);
-        if bad.is_some() && self.fallback {
+        let (mut bad, mut rate) = (None, 0.0);
+        if failed.is_none() {
+            let wh = &work.wh;
+            if let Err(e) = faces::<D>(&geom, rows, isa, gamma, solver, recon, wh, &mut work.flux) {
+                failed = Some((2, flux_error(e)));
+            }
+        }
+        if halo.is_none() {
+            if let Some((_, e)) = failed.take() {
+                return Err(e);
+            }
+        }
+        if failed.is_none() {
+            let how = Settle {
+                check: true,
+                rate: true,
+            };
+            let consts = (gamma, &dx, coef);
+            let (flux, wn, next) = (&work.flux, &mut work.wn, &mut work.next);
+            (bad, rate) = update::<D>(&geom, rows, isa, consts, &state.u, flux, wn, next, how);
+        }
+        let mut repaired_any = false;
+        if let Some(h) = reborrow(&mut halo) {
+            if self.fallback {
+                let (repaired, still) = repair_halo::<D>(
+                    &geom,
+                    rows,
+                    (gamma, coef),
+                    (&work.w0, &state.u),
+                    &mut work.flux,
+                    &mut work.next,
+                    failed.is_some(),
+                    h,
+                )?;
+                self.fallback_cells += repaired;
+                repaired_any = repaired > 0;
+                bad = still;
+            }
+        } else if bad.is_some() && self.fallback {
             let (repaired, still) = repair_all::<D>(
                 &geom,
                 rows,
@@ -1122,19 +1286,21 @@ impl<const D: usize> Euler<D> {
             );
             self.fallback_cells += repaired;
             bad = still;
-            if bad.is_none() {
-                // Repaired cells changed: their primitives and the rate anew.
-                let how = Settle {
-                    check: false,
-                    rate: true,
-                };
-                let next = &work.next;
-                rate = primitives::<D>(&geom, rows, isa, gamma, &dx, next, &mut work.wn, how).1;
-            }
+            repaired_any = bad.is_none();
+        }
+        if repaired_any && bad.is_none() && failed.is_none() {
+            // Repaired cells changed: their primitives and the rate anew.
+            let how = Settle {
+                check: false,
+                rate: true,
+            };
+            let next = &work.next;
+            rate = primitives::<D>(&geom, rows, isa, gamma, &dx, next, &mut work.wn, how).1;
         }
         if let Some((o, q, v)) = bad {
-            return Err(negative(&geom, step, o, q, v));
+            failed = failed.or(Some((3, negative(&geom, step, o, q, v))));
         }
+        agree(halo, failed, step)?;
         std::mem::swap(&mut state.u, &mut work.next);
         state.stamp = fresh_stamp();
         std::mem::swap(&mut work.w0, &mut work.wn);
@@ -1148,10 +1314,11 @@ impl<const D: usize> Euler<D> {
         state: &mut EulerState<D>,
         integrator: MolIntegrator,
         dt: f64,
+        mut halo: Option<&mut dyn Halo<D>>,
     ) -> Result<(), MeshError> {
         let geom = state.geom;
         // Finite ghosts for the integrator's whole-state check.
-        fill_ghosts_euler::<D>(&mut state.u, &geom, &self.boundaries);
+        fill_ghosts_euler::<D>(&mut state.u, &geom, &self.boundaries, &skip_of(&halo));
         // The values change (or are restored): nothing derived from them
         // before holds.
         state.stamp = fresh_stamp();
@@ -1176,25 +1343,171 @@ impl<const D: usize> Euler<D> {
             dx: self.mesh.dx(),
             w: &mut work.wh,
             flux: &mut work.flux,
+            halo: reborrow(&mut halo),
+            failed: None,
+            stage: 0,
         };
         let result = work.steppers.step(integrator, &mut rate, &mut state.u, dt);
-        match result {
-            Ok(()) => {}
-            Err(TimeError::Rate { error, .. }) => {
+        let step = self.steps;
+        // With a halo the stages ran to the end; the first failing one,
+        // then the state's own check, as a whole-mesh step meets them.
+        let mut failed = match (rate.failed.take(), result) {
+            (Some((_, HaloFailure::Halo(e))), _) => return Err(e),
+            (Some((stage, HaloFailure::Flux((o, d, m)))), _) => {
+                Some((stage, riemann_error(&geom, step, o, d, m)))
+            }
+            (None, Err(TimeError::Rate { error, .. })) => {
                 let (o, d, m) = error.0;
-                return Err(riemann_error(&geom, self.steps, o, d, m));
+                Some((0, riemann_error(&geom, step, o, d, m)))
             }
-            Err(TimeError::NonFinite { index, value, .. }) => {
-                return Err(negative(&geom, self.steps, index / nv(D), "state", value));
+            (None, Err(TimeError::NonFinite { index, value, .. })) => Some((
+                u64::from(u32::MAX),
+                negative(&geom, step, index / nv(D), "state", value),
+            )),
+            (None, Err(e)) => Some((u64::from(u32::MAX), MeshError::Time(e.to_string()))),
+            (None, Ok(())) => None,
+        };
+        if failed.is_none() {
+            if let Some((o, q, v)) = first_bad::<D>(&geom, self.gamma, &state.u) {
+                failed = Some((u64::from(u32::MAX) + 1, negative(&geom, step, o, q, v)));
             }
-            Err(e) => return Err(MeshError::Time(e.to_string())),
         }
-        if let Some((o, q, v)) = first_bad::<D>(&geom, self.gamma, &state.u) {
+        if let Err(e) = agree(halo, failed, step) {
             state.u.copy_from_slice(&work.prev);
-            return Err(negative(&geom, self.steps, o, q, v));
+            return Err(e);
         }
         Ok(())
     }
+}
+
+/// A shorter borrow of an optional halo (for each sweep of a step).
+fn reborrow<'s, const D: usize>(
+    h: &'s mut Option<&mut dyn Halo<D>>,
+) -> Option<&'s mut dyn Halo<D>> {
+    match h {
+        Some(h) => Some(&mut **h),
+        None => None,
+    }
+}
+
+/// The end of a step: without a halo the block's own outcome. With one,
+/// the blocks agree (one global reduction) on the failure a whole-mesh step
+/// would have met first: the earliest stage, then the lowest cell in the
+/// whole mesh's order. That block returns its error, naming the cell in the
+/// whole mesh's indices; every other block returns [`MeshError::Remote`],
+/// so the failure is reported once.
+fn agree<const D: usize>(
+    halo: Option<&mut dyn Halo<D>>,
+    failed: Option<(u64, MeshError)>,
+    step: u64,
+) -> Result<(), MeshError> {
+    let Some(h) = halo else {
+        return failed.map_or(Ok(()), |(_, e)| Err(e));
+    };
+    let block = h.block();
+    let cells: u64 = block.whole.iter().map(|&n| n as u64).product();
+    let failed = failed.map(|(stage, e)| (stage, globalise(e, block.offset)));
+    let mine = failed.as_ref().map_or(u64::MAX, |(stage, e)| {
+        let flat = match e {
+            MeshError::Positivity { cell, .. } | MeshError::Riemann { cell, .. } => {
+                let mut flat = 0u64;
+                let mut stride = 1u64;
+                for (c, n) in cell.iter().zip(block.whole) {
+                    flat += *c as u64 * stride;
+                    stride *= n as u64;
+                }
+                flat
+            }
+            _ => 0,
+        };
+        stage * cells + flat
+    });
+    let first = h.min(mine)?;
+    match failed {
+        Some((_, e)) if mine == first => Err(e),
+        _ if first != u64::MAX => Err(MeshError::Remote { step }),
+        _ => Ok(()),
+    }
+}
+
+/// `e` with its cell index moved from a block's to the whole mesh's.
+fn globalise<const D: usize>(e: MeshError, offset: [usize; D]) -> MeshError {
+    let shift = |cell: Vec<usize>| cell.iter().zip(offset).map(|(c, o)| c + o).collect();
+    match e {
+        MeshError::Positivity {
+            step,
+            cell,
+            quantity,
+            value,
+        } => MeshError::Positivity {
+            step,
+            cell: shift(cell),
+            quantity,
+            value,
+        },
+        MeshError::Riemann {
+            step,
+            cell,
+            axis,
+            message,
+        } => MeshError::Riemann {
+            step,
+            cell: shift(cell),
+            axis,
+            message,
+        },
+        other => other,
+    }
+}
+
+/// The ghosts of a row-interleaved array: the boundary conditions, and with
+/// a halo the sides that border other blocks exchanged, axis by axis (see
+/// `crate::halo`).
+fn fill_rows<const D: usize>(
+    w: &mut [f64],
+    geom: &Geom<D>,
+    rows: Rows,
+    boundaries: &[Boundary; D],
+    halo: Option<&mut dyn Halo<D>>,
+) -> Result<(), MeshError> {
+    let Some(h) = halo else {
+        fill_ghosts_rows::<D>(w, geom, rows, boundaries);
+        return Ok(());
+    };
+    let nb = h.block().neighbour;
+    let g = geom.g;
+    for d in 0..D {
+        fill_axis_rows(w, geom, rows, d, boundaries[d], nb[d]);
+        if nb[d] == [false; 2] {
+            continue;
+        }
+        let n = geom.n[d];
+        // Own cells next to each side go out; the ghosts beyond come in.
+        let (out, into) = ([g..2 * g, n..n + g], [0..g, g + n..2 * g + n]);
+        let send: [Vec<f64>; 2] = std::array::from_fn(|side| {
+            if !nb[d][side] {
+                return Vec::new();
+            }
+            slab_runs(geom, rows, w.len(), d, out[side].clone())
+                .into_iter()
+                .flat_map(|(s, l)| w[s..s + l].iter().copied())
+                .collect()
+        });
+        let mut recv = [vec![0.0; send[0].len()], vec![0.0; send[1].len()]];
+        let [r0, r1] = &mut recv;
+        h.exchange(d, [&send[0], &send[1]], [r0, r1])?;
+        for side in 0..2 {
+            if !nb[d][side] {
+                continue;
+            }
+            let mut at = 0;
+            for (s, l) in slab_runs(geom, rows, w.len(), d, into[side].clone()) {
+                w[s..s + l].copy_from_slice(&recv[side][at..at + l]);
+                at += l;
+            }
+        }
+    }
+    Ok(())
 }
 
 fn cell_index<const D: usize>(geom: &Geom<D>, mut offset: usize) -> Vec<usize> {
@@ -1239,8 +1552,15 @@ fn riemann_error<const D: usize>(
 
 /// Ghost filling for the cell-major conserved state: the shared scalar
 /// mechanism with D + 2 values per cell and the normal momentum flipped at
-/// reflecting walls.
-fn fill_ghosts_euler<const D: usize>(u: &mut [f64], geom: &Geom<D>, boundaries: &[Boundary; D]) {
+/// reflecting walls. Sides that border another block (`skip`) keep their
+/// values: the sweeps never read the conserved ghosts there (they read the
+/// exchanged ghosts of the primitive arrays).
+fn fill_ghosts_euler<const D: usize>(
+    u: &mut [f64],
+    geom: &Geom<D>,
+    boundaries: &[Boundary; D],
+    skip: &[[bool; 2]; D],
+) {
     crate::mesh::fill_ghosts(
         u,
         nv(D),
@@ -1250,10 +1570,14 @@ fn fill_ghosts_euler<const D: usize>(u: &mut [f64], geom: &Geom<D>, boundaries: 
         geom.g,
         boundaries,
         true,
+        skip,
     );
 }
 
 type FluxError = (usize, usize, String);
+
+/// An unphysical cell: its storage offset, the quantity and its value.
+type BadCell = (usize, &'static str, f64);
 
 /// Primitives of the interior cells of the cell-major `u` into the
 /// row-interleaved `w`, with the check and rate of `how`.
@@ -1501,15 +1825,23 @@ fn repair_all<const D: usize>(
     (repaired as u64, first)
 }
 
-/// Cell `c` and its 2D face neighbours (some may be ghosts).
+/// Cell `c` and its 2D face neighbours that lie in storage (some may be
+/// ghosts).
 fn neighbourhood<const D: usize>(geom: &Geom<D>, c: usize) -> impl Iterator<Item = usize> {
-    let strides = geom.strides;
-    std::iter::once(c).chain((0..D).flat_map(move |d| [c - strides[d], c + strides[d]]))
+    let (strides, dims) = (geom.strides, geom.dims);
+    std::iter::once(c).chain((0..D).flat_map(move |d| {
+        let k = (c / strides[d]) % dims[d];
+        let below = (k > 0).then(|| c - strides[d]);
+        let above = (k + 1 < dims[d]).then(|| c + strides[d]);
+        below.into_iter().chain(above)
+    }))
 }
 
 /// The positivity fallback for one cell: first-order HLLE fluxes of the
 /// start state `w` (row-interleaved, ghosts filled) on its 2D faces, then
-/// the cell and its interior neighbours updated again from `base`.
+/// the cell and its interior neighbours updated again from `base`. `c` may
+/// be a ghost next to the interior (a cell of another block): its faces
+/// inside storage are set, and this block's cells beside it updated.
 #[allow(clippy::too_many_arguments)]
 fn repair<const D: usize>(
     geom: &Geom<D>,
@@ -1528,7 +1860,10 @@ fn repair<const D: usize>(
     };
     for d in 0..D {
         let s = geom.strides[d];
-        for face in [c - s, c] {
+        let k = (c / s) % geom.dims[d];
+        let below = (k > 0).then(|| c - s);
+        let above = (k + 1 < geom.dims[d]).then_some(c);
+        for face in below.into_iter().chain(above) {
             let f = hlle_flux::<D>(&cell(face), &cell(face + s), d, gamma);
             for (v, &x) in f.iter().enumerate().take(nvar) {
                 flux[d][rows.at(face, v)] = x;
@@ -1548,6 +1883,86 @@ fn repair<const D: usize>(
             }
             out[cell * nvar + v] = base[cell * nvar + v] - div;
         }
+    }
+}
+
+/// The positivity fallback of one block of a cut mesh: the same repairs in
+/// the same order as [`repair_all`] makes on the whole mesh (the whole
+/// mesh's cell order). Each round the blocks agree on the first unphysical
+/// cell anywhere (one global reduction); the block that owns it and every
+/// block with a cell beside it repair their side of it. Returns the cells
+/// repaired in the whole mesh, and this block's cell the repairs stopped
+/// at, if they stopped at one of its own. A block whose step has already
+/// failed takes part without cells of its own.
+#[allow(clippy::too_many_arguments)]
+fn repair_halo<const D: usize>(
+    geom: &Geom<D>,
+    rows: Rows,
+    (gamma, coef): (f64, [f64; D]),
+    (w, base): (&[f64], &[f64]),
+    flux: &mut [Vec<f64>],
+    out: &mut [f64],
+    failed: bool,
+    halo: &mut dyn Halo<D>,
+) -> Result<(u64, Option<BadCell>), MeshError> {
+    let nvar = nv(D);
+    let block = halo.block();
+    let cap = block.whole.iter().product::<usize>() as u64;
+    let mut bad = if failed {
+        BTreeSet::new()
+    } else {
+        all_bad::<D>(geom, gamma, out)
+    };
+    let g = geom.g;
+    let key = |o: usize| -> u64 {
+        block.global_flat(std::array::from_fn(|d| {
+            (o / geom.strides[d]) % geom.dims[d] - g
+        }))
+    };
+    // The storage offset of a whole-mesh cell that is this block's or a
+    // face neighbour of one of its cells.
+    let local = |cell: u64| -> Option<usize> {
+        let at = block.local_of(cell);
+        let outside = (0..D)
+            .filter(|&d| at[d] < 0 || at[d] >= block.n[d] as i64)
+            .count();
+        let near = (0..D).all(|d| at[d] >= -1 && at[d] <= block.n[d] as i64);
+        (near && outside <= 1).then(|| {
+            (0..D)
+                .map(|d| (at[d] + g as i64) as usize * geom.strides[d])
+                .sum()
+        })
+    };
+    let mut repaired = 0u64;
+    let mut last = None;
+    loop {
+        let first = halo.min(bad.first().map_or(u64::MAX, |&o| key(o)))?;
+        if first == u64::MAX {
+            return Ok((repaired, None));
+        }
+        if last == Some(first) || repaired >= cap {
+            let mine = bad.first().copied().filter(|&o| key(o) == first).map(|o| {
+                let (q, v) = unphysical::<D>(&out[o * nvar..(o + 1) * nvar], gamma)
+                    .unwrap_or(("state", f64::NAN));
+                (o, q, v)
+            });
+            return Ok((repaired, mine));
+        }
+        if let Some(o) = local(first) {
+            repair::<D>(geom, rows, gamma, w, base, flux, coef, out, o);
+            for cell in neighbourhood(geom, o) {
+                if !is_interior(geom, cell) {
+                    continue;
+                }
+                if unphysical::<D>(&out[cell * nvar..(cell + 1) * nvar], gamma).is_some() {
+                    bad.insert(cell);
+                } else {
+                    bad.remove(&cell);
+                }
+            }
+        }
+        repaired += 1;
+        last = Some(first);
     }
 }
 
@@ -1573,6 +1988,20 @@ struct EulerRate<'a, const D: usize> {
     dx: [f64; D],
     w: &'a mut Vec<f64>,
     flux: &'a mut Vec<Vec<f64>>,
+    /// The other blocks, if the mesh is cut.
+    halo: Option<&'a mut dyn Halo<D>>,
+    /// A block's first failure and the stage it came in: with a halo a
+    /// stage does not stop at it (the other blocks wait for this one's
+    /// exchanges), the step does.
+    failed: Option<(u64, HaloFailure)>,
+    /// Stages computed so far in this step.
+    stage: u64,
+}
+
+/// Why a block's stage failed.
+enum HaloFailure {
+    Flux(FluxError),
+    Halo(MeshError),
 }
 
 impl<const D: usize> System for EulerRate<'_, D> {
@@ -1585,10 +2014,19 @@ impl<const D: usize> System for EulerRate<'_, D> {
             rate: false,
         };
         primitives::<D>(&geom, rows, isa, gamma, &dx, y, self.w, how);
-        fill_ghosts_rows::<D>(self.w, &geom, rows, &self.boundaries);
+        let halo = reborrow(&mut self.halo);
+        let stage = self.stage;
+        self.stage += 1;
+        if let Err(e) = fill_rows::<D>(self.w, &geom, rows, &self.boundaries, halo) {
+            self.failed.get_or_insert((stage, HaloFailure::Halo(e)));
+        }
         let (solver, recon) = (self.scheme.riemann, self.scheme.reconstruction);
-        faces::<D>(&geom, rows, isa, gamma, solver, recon, self.w, self.flux)
-            .map_err(FluxErrorDisplay)?;
+        if let Err(e) = faces::<D>(&geom, rows, isa, gamma, solver, recon, self.w, self.flux) {
+            if self.halo.is_none() {
+                return Err(FluxErrorDisplay(e));
+            }
+            self.failed.get_or_insert((stage, HaloFailure::Flux(e)));
+        }
         let coef: [f64; D] = std::array::from_fn(|d| 1.0 / dx[d]);
         let flux: &[Vec<f64>] = self.flux;
         // The rate may be unphysical as a state; no check here.

@@ -49,6 +49,7 @@ mod advection;
 mod diffusion;
 mod error;
 mod euler;
+mod halo;
 mod limiter;
 mod mesh;
 mod pencil;
@@ -61,6 +62,7 @@ pub use error::MeshError;
 pub use euler::{
     Euler, EulerScheme, EulerState, Primitive, Reconstruction, RiemannSolver, Stepping, Totals,
 };
+pub use halo::{Block, Decomposition, Halo};
 pub use limiter::{weno5, Limiter, WENO_EPSILON};
 pub use mesh::{Boundary, Field, Mesh, MAX_CELLS};
 

@@ -72,6 +72,29 @@ impl<const D: usize> Mesh<D> {
         Ok(Self { n, lo, hi, dx })
     }
 
+    /// The mesh of one block of this one: `n` cells from cell `offset` on,
+    /// with this mesh's cell widths to the bit (a block's solver must take
+    /// the same Δx as the whole mesh's; see [`crate::Decomposition`]). Its
+    /// corners are lo + offset·Δx and lo + (offset + n)·Δx.
+    pub fn block(&self, offset: [usize; D], n: [usize; D]) -> Result<Self, MeshError> {
+        for d in 0..D {
+            if n[d] == 0 || offset[d] + n[d] > self.n[d] {
+                return Err(MeshError::Decomposition(format!(
+                    "block of {n:?} cells at {offset:?} does not fit a mesh of {:?}",
+                    self.n
+                )));
+            }
+        }
+        let lo = std::array::from_fn(|d| self.lo[d] + offset[d] as f64 * self.dx[d]);
+        let hi = std::array::from_fn(|d| self.lo[d] + (offset[d] + n[d]) as f64 * self.dx[d]);
+        Ok(Self {
+            n,
+            lo,
+            hi,
+            dx: self.dx,
+        })
+    }
+
     /// The unit box [0, 1]^D with `n` cells per axis.
     pub fn unit(n: usize) -> Result<Self, MeshError> {
         Self::new([n; D], [0.0; D], [1.0; D])
@@ -388,6 +411,7 @@ impl<const D: usize> Field<D> {
             self.ghosts,
             boundaries,
             false,
+            &[[false; 2]; D],
         );
     }
 }
@@ -412,7 +436,9 @@ pub(crate) fn ghost_sources(b: Boundary, g: usize, nd: usize, k: usize) -> (usiz
 /// Ghost filling on raw storage, shared by scalar fields (`nvar` = 1) and
 /// the Euler solver's cell-major state (`nvar` = D + 2). With
 /// `flip_normal`, a reflecting wall on axis d also negates component
-/// 1 + d of each ghost (the momentum normal to the wall).
+/// 1 + d of each ghost (the momentum normal to the wall). The sides marked
+/// in `skip` (axis, then 0 below and 1 above) are left alone: another block
+/// of the mesh lies there (see `crate::halo`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn fill_ghosts<const D: usize>(
     data: &mut [f64],
@@ -423,6 +449,7 @@ pub(crate) fn fill_ghosts<const D: usize>(
     g: usize,
     boundaries: &[Boundary; D],
     flip_normal: bool,
+    skip: &[[bool; 2]; D],
 ) {
     for d in 0..D {
         let s = strides[d];
@@ -445,7 +472,10 @@ pub(crate) fn fill_ghosts<const D: usize>(
                 let hi_ghost = base + (g + nd + k) * s;
                 let (lo, hi, flip) = ghost_sources(boundaries[d], g, nd, k);
                 let (lo_src, hi_src, flip) = (base + lo * s, base + hi * s, flip && flip_normal);
-                for (dst, src) in [(lo_ghost, lo_src), (hi_ghost, hi_src)] {
+                for (side, dst, src) in [(0, lo_ghost, lo_src), (1, hi_ghost, hi_src)] {
+                    if skip[d][side] {
+                        continue;
+                    }
                     for v in 0..nvar {
                         data[dst * nvar + v] = data[src * nvar + v];
                     }

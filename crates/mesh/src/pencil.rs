@@ -99,53 +99,115 @@ pub(crate) fn fill_ghosts_rows<const D: usize>(
     rows: Rows,
     boundaries: &[Boundary; D],
 ) {
+    for d in 0..D {
+        fill_axis_rows(w, geom, rows, d, boundaries[d], [false; 2]);
+    }
+}
+
+/// The ghosts of axis `d` of a row-interleaved array from boundary `b`,
+/// except on the sides (0 below, 1 above) marked in `skip` (those another
+/// block fills, see [`crate::halo`]). Axis 0 is filled on every stored row,
+/// axis d > 0 row by row over every stored row of the other axes, so the
+/// axes filled first reach the corners.
+pub(crate) fn fill_axis_rows<const D: usize>(
+    w: &mut [f64],
+    geom: &Geom<D>,
+    rows: Rows,
+    d: usize,
+    b: Boundary,
+    skip: [bool; 2],
+) {
     let (g, nx, nvar) = (geom.g, rows.nx, rows.nvar);
     let rl = rows.row_len();
     let stored_rows = w.len() / rl;
-    let n0 = geom.n[0];
-    for row in w.chunks_exact_mut(rl) {
-        for (v, a) in row.chunks_exact_mut(nx).enumerate() {
-            for k in 0..g {
-                let (lo, hi, flip) = ghost_sources(boundaries[0], g, n0, k);
-                a[g - 1 - k] = a[lo];
-                a[g + n0 + k] = a[hi];
-                if flip && v == 1 {
-                    a[g - 1 - k] = -a[g - 1 - k];
-                    a[g + n0 + k] = -a[g + n0 + k];
+    if d == 0 {
+        let n0 = geom.n[0];
+        for row in w.chunks_exact_mut(rl) {
+            for (v, a) in row.chunks_exact_mut(nx).enumerate() {
+                for k in 0..g {
+                    let (lo, hi, flip) = ghost_sources(b, g, n0, k);
+                    let sign = if flip && v == 1 { -1.0 } else { 1.0 };
+                    if !skip[0] {
+                        a[g - 1 - k] = sign * a[lo];
+                    }
+                    if !skip[1] {
+                        a[g + n0 + k] = sign * a[hi];
+                    }
                 }
             }
         }
+        return;
     }
-    for d in 1..D {
-        let step = geom.strides[d] / nx;
-        let nd = geom.n[d];
-        let lines = stored_rows / geom.dims[d];
-        for line in 0..lines {
-            // The first row of the line: its coordinates on the other axes.
-            let mut rest = line;
-            let mut base = 0;
-            for e in 1..D {
-                if e == d {
+    let step = geom.strides[d] / nx;
+    let nd = geom.n[d];
+    for base in line_bases(geom, rows, d, stored_rows) {
+        for k in 0..g {
+            let (lo, hi, flip) = ghost_sources(b, g, nd, k);
+            for (side, dst, src) in [(0, g - 1 - k, lo), (1, g + nd + k, hi)] {
+                if skip[side] {
                     continue;
                 }
-                base += (rest % geom.dims[e]) * (geom.strides[e] / nx);
-                rest /= geom.dims[e];
-            }
-            for k in 0..g {
-                let (lo, hi, flip) = ghost_sources(boundaries[d], g, nd, k);
-                for (dst, src) in [(g - 1 - k, lo), (g + nd + k, hi)] {
-                    let (dst, src) = (base + dst * step, base + src * step);
-                    w.copy_within(src * rl..(src + 1) * rl, dst * rl);
-                    if flip {
-                        let a = (dst * nvar + 1 + d) * nx;
-                        for x in &mut w[a..a + nx] {
-                            *x = -*x;
-                        }
+                let (dst, src) = (base + dst * step, base + src * step);
+                w.copy_within(src * rl..(src + 1) * rl, dst * rl);
+                if flip {
+                    let a = (dst * nvar + 1 + d) * nx;
+                    for x in &mut w[a..a + nx] {
+                        *x = -*x;
                     }
                 }
             }
         }
     }
+}
+
+/// The first stored row of every line of rows along axis `d` > 0 (the
+/// rows at coordinate 0 on `d`, over every stored coordinate of the other
+/// axes above 0), in increasing order.
+fn line_bases<const D: usize>(
+    geom: &Geom<D>,
+    rows: Rows,
+    d: usize,
+    stored_rows: usize,
+) -> impl Iterator<Item = usize> + '_ {
+    let nx = rows.nx;
+    (0..stored_rows / geom.dims[d]).map(move |line| {
+        let mut rest = line;
+        let mut base = 0;
+        for e in 1..D {
+            if e == d {
+                continue;
+            }
+            base += (rest % geom.dims[e]) * (geom.strides[e] / nx);
+            rest /= geom.dims[e];
+        }
+        base
+    })
+}
+
+/// The contiguous runs (start, length) of a row-interleaved array that hold
+/// the cells at coordinates `coords` on axis `d`, over the extent
+/// [`fill_axis_rows`] fills, in a fixed order: the layout of one slab of
+/// a ghost exchange. Both ends of an exchange walk the same order over
+/// the same extent of the other axes, so a slab lands cell for cell.
+pub(crate) fn slab_runs<const D: usize>(
+    geom: &Geom<D>,
+    rows: Rows,
+    len: usize,
+    d: usize,
+    coords: std::ops::Range<usize>,
+) -> Vec<(usize, usize)> {
+    let (nx, nvar) = (rows.nx, rows.nvar);
+    let rl = rows.row_len();
+    let stored_rows = len / rl;
+    if d == 0 {
+        return (0..stored_rows * nvar)
+            .map(|rv| (rv * nx + coords.start, coords.len()))
+            .collect();
+    }
+    let step = geom.strides[d] / nx;
+    line_bases(geom, rows, d, stored_rows)
+        .flat_map(|base| coords.clone().map(move |c| ((base + c * step) * rl, rl)))
+        .collect()
 }
 
 /// One task of a pass: cells [first, first + len) of one storage row, with
