@@ -11,6 +11,8 @@ mod cli;
 mod errors;
 mod fuzz;
 mod input_files;
+#[cfg(feature = "mpi")]
+mod mpi;
 mod output;
 mod pathological;
 mod pressure_energy;

@@ -10,9 +10,11 @@
 //! signal exits at once.
 
 use crate::checkpoint::CheckpointEvery;
-use crate::run::{resume, run, summary_text, RunError, RunOptions};
+use crate::run::{summary_text, RunError, RunOptions, RunReport};
+use crate::scene::Scene;
 use crate::scene::Source;
 use clap::{Parser, Subcommand};
+use std::path::Path;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -86,7 +88,28 @@ enum Command {
 /// after an interrupt.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    match execute(cli.command) {
+    // Under `mpirun -np N` (the `mpi` feature) rank 0 runs the command and
+    // the other ranks serve its run (see `crate::distributed`).
+    #[cfg(feature = "mpi")]
+    let _mpi = match crate::distributed::Mpi::init() {
+        Some(mpi) if mpi.size() > 1 && mpi.rank() > 0 => {
+            if matches!(cli.command, Command::Run { .. } | Command::Resume { .. }) {
+                // mpirun passes signals to every rank: rank 0 acts on them.
+                let _ = interrupt_flag();
+                crate::distributed::serve();
+            }
+            return ExitCode::SUCCESS;
+        }
+        mpi => mpi,
+    };
+    #[cfg(feature = "mpi")]
+    let served = matches!(cli.command, Command::Run { .. } | Command::Resume { .. });
+    let result = execute(cli.command);
+    #[cfg(feature = "mpi")]
+    if served {
+        crate::distributed::release();
+    }
+    match result {
         Ok(text) => {
             print!("{text}");
             ExitCode::SUCCESS
@@ -133,6 +156,24 @@ fn interrupt_flag() -> Result<Arc<AtomicBool>, Failure> {
     })
     .map_err(|e| Failure::Other(format!("cannot install the interrupt handler: {e}")))?;
     Ok(flag)
+}
+
+/// The run: on every rank under `mpirun` (the `mpi` feature), else here.
+fn run(scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
+    #[cfg(feature = "mpi")]
+    if crate::distributed::ranks() > 1 {
+        return crate::distributed::run(scene, options);
+    }
+    crate::run::run(scene, options)
+}
+
+/// The resume: on every rank under `mpirun` (the `mpi` feature), else here.
+fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> {
+    #[cfg(feature = "mpi")]
+    if crate::distributed::ranks() > 1 {
+        return crate::distributed::resume(path, options);
+    }
+    crate::run::resume(path, options)
 }
 
 fn execute(command: Command) -> Result<String, Failure> {

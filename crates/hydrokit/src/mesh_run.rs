@@ -66,7 +66,8 @@ fn limiter(name: Option<&str>) -> Result<Limiter, SimError> {
     }
 }
 
-fn mesh_error(step: u64, time: f64, e: MeshError) -> SimError {
+/// A mesh crate's error as the pipeline's, at `step` (starting at `time`).
+pub(crate) fn mesh_error(step: u64, time: f64, e: MeshError) -> SimError {
     match e {
         MeshError::Positivity {
             cell,
@@ -115,55 +116,79 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
     }
 }
 
+/// The Euler scheme a scene's physics names (`physics.scheme`,
+/// `physics.riemann`, `physics.limiter`).
+pub(crate) fn euler_scheme(ph: &crate::scene::Physics) -> Result<EulerScheme, SimError> {
+    let riemann = match ph.riemann.as_deref().unwrap_or("hllc") {
+        "hllc" => RiemannSolver::Hllc,
+        "hlle" => RiemannSolver::Hlle,
+        "exact" => RiemannSolver::Exact,
+        other => {
+            return Err(SimError::Build(format!(
+                "unknown physics.riemann = {other:?}: expected hllc, hlle or exact"
+            )))
+        }
+    };
+    let lim = limiter(ph.limiter.as_deref())?;
+    let scheme = match ph.scheme.as_deref().unwrap_or("van-leer") {
+        "van-leer" => EulerScheme {
+            riemann,
+            reconstruction: Reconstruction::Linear(lim),
+            stepping: Stepping::VanLeer,
+        },
+        "ssp-rk2" | "ssp-rk3" => EulerScheme {
+            riemann,
+            reconstruction: Reconstruction::Linear(lim),
+            stepping: Stepping::Mol(if ph.scheme.as_deref() == Some("ssp-rk2") {
+                MolIntegrator::SspRk2
+            } else {
+                MolIntegrator::SspRk3
+            }),
+        },
+        "godunov" => EulerScheme::godunov(riemann),
+        other => {
+            return Err(SimError::Build(format!(
+                "unknown physics.scheme = {other:?} for the Euler equations: expected van-leer, ssp-rk2, ssp-rk3 or godunov"
+            )))
+        }
+    };
+    Ok(scheme)
+}
+
+/// The flux passes one step of `scheme` makes.
+pub(crate) fn flux_passes(scheme: EulerScheme) -> u64 {
+    match scheme.stepping {
+        Stepping::VanLeer => 2,
+        Stepping::Mol(MolIntegrator::Euler) => 1,
+        Stepping::Mol(MolIntegrator::SspRk2) => 2,
+        Stepping::Mol(MolIntegrator::SspRk3) => 3,
+        Stepping::Mol(MolIntegrator::Rk4) => 4,
+    }
+}
+
+/// Whether a scene's Euler run takes the positivity fallback: the Sedov
+/// blast's 10⁸ pressure jump needs it; a shock tube runs without it.
+pub(crate) fn euler_fallback(initial: &Initial) -> bool {
+    matches!(initial, Initial::Sedov { .. })
+}
+
 /// The Euler equations on the mesh.
 pub struct EulerRun<const D: usize> {
-    euler: Euler<D>,
+    pub(crate) euler: Euler<D>,
     /// The boundary of each axis.
-    bc: [Boundary; D],
-    state: EulerState<D>,
+    pub(crate) bc: [Boundary; D],
+    pub(crate) state: EulerState<D>,
     initial: Initial,
-    gamma: f64,
-    cfl: f64,
-    t: f64,
-    flux_passes: u64,
+    pub(crate) gamma: f64,
+    pub(crate) cfl: f64,
+    pub(crate) t: f64,
+    pub(crate) flux_passes: u64,
 }
 
 impl<const D: usize> EulerRun<D> {
-    fn new(scene: &Scene) -> Result<Self, SimError> {
+    pub(crate) fn new(scene: &Scene) -> Result<Self, SimError> {
         let ph = &scene.physics;
-        let riemann = match ph.riemann.as_deref().unwrap_or("hllc") {
-            "hllc" => RiemannSolver::Hllc,
-            "hlle" => RiemannSolver::Hlle,
-            "exact" => RiemannSolver::Exact,
-            other => {
-                return Err(SimError::Build(format!(
-                    "unknown physics.riemann = {other:?}: expected hllc, hlle or exact"
-                )))
-            }
-        };
-        let lim = limiter(ph.limiter.as_deref())?;
-        let scheme = match ph.scheme.as_deref().unwrap_or("van-leer") {
-            "van-leer" => EulerScheme {
-                riemann,
-                reconstruction: Reconstruction::Linear(lim),
-                stepping: Stepping::VanLeer,
-            },
-            "ssp-rk2" | "ssp-rk3" => EulerScheme {
-                riemann,
-                reconstruction: Reconstruction::Linear(lim),
-                stepping: Stepping::Mol(if ph.scheme.as_deref() == Some("ssp-rk2") {
-                    MolIntegrator::SspRk2
-                } else {
-                    MolIntegrator::SspRk3
-                }),
-            },
-            "godunov" => EulerScheme::godunov(riemann),
-            other => {
-                return Err(SimError::Build(format!(
-                    "unknown physics.scheme = {other:?} for the Euler equations: expected van-leer, ssp-rk2, ssp-rk3 or godunov"
-                )))
-            }
-        };
+        let scheme = euler_scheme(ph)?;
         let gamma = ph.gamma;
         let (mesh, bc, state) = match scene.initial.clone() {
             Initial::File {
@@ -309,9 +334,7 @@ impl<const D: usize> EulerRun<D> {
             }
             other => return Err(SimError::Build(format!("{other:?} is not an Euler scene"))),
         };
-        // The Sedov blast's 10⁸ pressure jump needs the documented
-        // positivity fallback; a shock tube runs without it.
-        let fallback = matches!(scene.initial, Initial::Sedov { .. });
+        let fallback = euler_fallback(&scene.initial);
         let euler = Euler::new(mesh, gamma, scheme, bc)
             .map_err(build_error)?
             .positivity_fallback(fallback);
@@ -354,13 +377,7 @@ impl<const D: usize> Simulation for EulerRun<D> {
         self.euler
             .step(&mut self.state, dt)
             .map_err(|e| mesh_error(step, t, e))?;
-        self.flux_passes += match self.euler.scheme().stepping {
-            Stepping::VanLeer => 2,
-            Stepping::Mol(MolIntegrator::Euler) => 1,
-            Stepping::Mol(MolIntegrator::SspRk2) => 2,
-            Stepping::Mol(MolIntegrator::SspRk3) => 3,
-            Stepping::Mol(MolIntegrator::Rk4) => 4,
-        };
+        self.flux_passes += flux_passes(self.euler.scheme());
         self.t += dt;
         Ok(())
     }
@@ -417,7 +434,10 @@ impl<const D: usize> Simulation for EulerRun<D> {
     fn save_state(&self) -> SimState {
         let mut s = SimState::default();
         s.put_scalar("t", self.t);
-        s.put_array("state", self.state.data().to_vec());
+        // The interior only: ghosts are refilled before a step reads them,
+        // so a checkpoint is the same bytes whatever wrote it (one block or
+        // many).
+        s.put_array("state", self.state.interior());
         let progress = self.euler.progress();
         s.put_counter("steps", progress.steps);
         s.put_counter("fallback-cells", progress.fallback_cells);
@@ -426,9 +446,9 @@ impl<const D: usize> Simulation for EulerRun<D> {
     }
     fn restore_state(&mut self, s: &SimState) -> Result<(), StateError> {
         let t = s.time("t")?;
-        let data = s.array("state", self.state.data().len())?;
+        let data = s.array("state", self.state.mesh().cells() * (D + 2))?;
         self.state
-            .set_data(data)
+            .set_interior(data)
             .map_err(|e| state_error("state", e))?;
         self.euler.set_progress(SolverProgress {
             steps: s.counter("steps")?,

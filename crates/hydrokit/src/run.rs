@@ -129,6 +129,19 @@ fn conservation(a: &Conserved, b: &Conserved) -> Conservation {
 
 /// Runs a scene to its end time.
 pub fn run(scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
+    run_with(scene, options, &build)
+}
+
+/// The pipeline builder a run uses: [`build`] on one process; the
+/// distributed runs of the `mpi` feature pass their own.
+pub type Builder = dyn Fn(&Scene) -> Result<Box<dyn Simulation>, SimError>;
+
+/// [`run`] with the pipeline from `build`.
+pub fn run_with(
+    scene: &Scene,
+    options: &RunOptions,
+    build: &Builder,
+) -> Result<RunReport, RunError> {
     let sim = build(scene).map_err(|error| RunError::Sim {
         error,
         snapshot: None,
@@ -143,6 +156,15 @@ pub fn run(scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
 /// its snapshot sequence; the checkpoint schedule is the checkpoint's
 /// unless `options.checkpoint_every` is set.
 pub fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> {
+    resume_with(path, options, &build)
+}
+
+/// [`resume`] with the pipeline from `build`.
+pub fn resume_with(
+    path: &Path,
+    options: &RunOptions,
+    build: &Builder,
+) -> Result<RunReport, RunError> {
     let ck = crate::checkpoint::read(path)?;
     let located = RunError::Checkpoint;
     let source = Source {

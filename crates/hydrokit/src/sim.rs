@@ -38,6 +38,15 @@ pub enum SimError {
     /// The scene asks for something the pipeline cannot build.
     #[error("cannot build the pipeline: {0}")]
     Build(String),
+    /// An error another rank of a distributed run met (its message; the
+    /// run stopped on every rank).
+    #[error("rank {rank}: {message}")]
+    Rank {
+        /// The rank that met it.
+        rank: usize,
+        /// Its message.
+        message: String,
+    },
     /// The next stable timestep is below the floor (`numerics.dt_min`, by
     /// default 1e-12 of the end time) or too small to advance the time at
     /// all; names the particle or cell whose criterion forces it.

@@ -1,0 +1,272 @@
+//! Distributed runs (the `mpi` feature): `mpirun -np N hydrokit run`
+//! writes the files one rank writes, to the byte, on 2, 3 and 4 ranks;
+//! a checkpoint from one rank count resumes on another; what is not
+//! distributed is refused with its reason; a killed rank ends the run.
+//! Needs Open MPI's `mpirun` on PATH (`.ci/run` installs it).
+
+use crate::common::{cli, fresh_dir};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// `mpirun -np ranks hydrokit-e2e ARGS`, one thread per rank.
+fn mpirun(ranks: usize, args: &[&str]) -> Output {
+    Command::new("mpirun")
+        .args(["--allow-run-as-root", "--oversubscribe", "-np"])
+        .arg(ranks.to_string())
+        .args(["-x", "RAYON_NUM_THREADS=1"])
+        .arg(env!("CARGO_BIN_EXE_hydrokit-e2e"))
+        .args(args)
+        .output()
+        .expect("mpirun runs (install Open MPI: apt-get install openmpi-bin libopenmpi-dev)")
+}
+
+fn one_rank(args: &[&str]) -> Output {
+    cli()
+        .env("RAYON_NUM_THREADS", "1")
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn ok(out: &Output, what: &str) {
+    assert!(
+        out.status.success(),
+        "{what} failed: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+}
+
+/// Every file a run wrote, by name; the summary without its wall-clock
+/// figures (the one thing two runs never share).
+fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        let bytes = std::fs::read(&path).unwrap();
+        let bytes = if name == "summary.json" {
+            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
+            strip_wall(&mut v);
+            serde_json::to_vec_pretty(&v).unwrap()
+        } else {
+            bytes
+        };
+        out.insert(name, bytes);
+    }
+    out
+}
+
+fn strip_wall(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Object(m) => {
+            m.retain(|k, _| !k.contains("wall") && k != "updates_per_second");
+            for x in m.values_mut() {
+                strip_wall(x);
+            }
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(strip_wall),
+        _ => {}
+    }
+}
+
+fn assert_same_files(a: &Path, b: &Path, what: &str) {
+    let (fa, fb) = (files(a), files(b));
+    assert_eq!(
+        fa.keys().collect::<Vec<_>>(),
+        fb.keys().collect::<Vec<_>>(),
+        "{what}: different files"
+    );
+    for (name, bytes) in &fa {
+        assert!(bytes == &fb[name], "{what}: {name} differs from one rank's");
+    }
+}
+
+/// Each case: a scene and the `--set`s that keep it quick.
+const CASES: &[(&str, &[&str])] = &[
+    ("sod-mesh", &["output.snapshots=3"]),
+    // 24 cells repaired by the positivity fallback, at the blast centre
+    // where four blocks meet.
+    (
+        "sedov-mesh",
+        &[
+            "initial.resolution=128",
+            "t_end=0.003",
+            "output.snapshots=2",
+        ],
+    ),
+    (
+        "sedov-mesh",
+        &[
+            "dimension=3",
+            "initial.resolution=16",
+            "t_end=0.005",
+            "output.snapshots=2",
+        ],
+    ),
+    (
+        "kelvin-helmholtz-mesh",
+        &[
+            "initial.resolution=32",
+            "t_end=0.1",
+            "physics.scheme=\"ssp-rk3\"",
+        ],
+    ),
+];
+
+fn args<'a>(scene: &'a str, sets: &'a [&'a str], out: &'a str) -> Vec<&'a str> {
+    let mut a = vec!["run", scene, "--quiet", "--out", out];
+    for s in sets {
+        a.extend(["--set", s]);
+    }
+    a
+}
+
+#[test]
+fn two_three_and_four_ranks_write_the_one_rank_files() {
+    for (k, (scene, sets)) in CASES.iter().enumerate() {
+        let one = fresh_dir("mpi", &format!("{k}-1"));
+        let one_s = one.to_string_lossy().into_owned();
+        ok(&one_rank(&args(scene, sets, &one_s)), scene);
+        for ranks in [2, 3, 4] {
+            let many = fresh_dir("mpi", &format!("{k}-{ranks}"));
+            let many_s = many.to_string_lossy().into_owned();
+            let out = mpirun(ranks, &args(scene, sets, &many_s));
+            ok(&out, &format!("{scene} on {ranks} ranks"));
+            assert_same_files(&one, &many, &format!("{scene} {sets:?} on {ranks} ranks"));
+            let _ = std::fs::remove_dir_all(&many);
+        }
+        let _ = std::fs::remove_dir_all(&one);
+    }
+}
+
+/// A run stopped by its step limit on 3 ranks, resumed on 2, ends with
+/// the files of one uninterrupted rank.
+#[test]
+fn a_checkpoint_from_three_ranks_resumes_on_two() {
+    let sets = ["initial.resolution=64", "t_end=0.01", "output.snapshots=2"];
+    let one = fresh_dir("mpi", "ck-1");
+    let one_s = one.to_string_lossy().into_owned();
+    ok(&one_rank(&args("sedov-mesh", &sets, &one_s)), "one rank");
+    let many = fresh_dir("mpi", "ck-3-2");
+    let many_s = many.to_string_lossy().into_owned();
+    let mut a = args("sedov-mesh", &sets, &many_s);
+    // A schedule makes the step-limit stop write a checkpoint.
+    a.extend(["--max-steps", "7", "--checkpoint-every", "5min"]);
+    let out = mpirun(3, &a);
+    ok(&out, "7 steps on 3 ranks");
+    let ck = many.join("checkpoint.hkc");
+    assert!(
+        ck.exists(),
+        "no checkpoint: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ck_s = ck.to_string_lossy().into_owned();
+    ok(
+        &mpirun(2, &["resume", &ck_s, "--quiet"]),
+        "resume on 2 ranks",
+    );
+    // The stopped run's own files (its stop snapshot, the checkpoint)
+    // are not in the uninterrupted run; the rest must match.
+    let (fa, fb) = (files(&one), files(&many));
+    for (name, bytes) in &fa {
+        assert!(
+            fb.get(name) == Some(bytes),
+            "{name} differs after the resume"
+        );
+    }
+}
+
+#[test]
+fn sph_on_two_ranks_is_refused_with_the_reason() {
+    let out = mpirun(2, &["run", "sod", "--quiet", "--max-steps", "1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("SPH runs on one rank only"), "{err}");
+    assert_eq!(
+        err.matches("SPH runs on one rank only").count(),
+        1,
+        "reported once: {err}"
+    );
+}
+
+/// The processes whose parent is `pid` (Linux /proc).
+fn children(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(child) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(stat) = std::fs::read_to_string(entry.path().join("stat")) else {
+            continue;
+        };
+        // pid (comm) state ppid ...: the fields after the last ')'.
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            out.push(child);
+        }
+    }
+    out
+}
+
+/// A rank killed in the middle of a run ends the job with an error naming
+/// the lost process, within seconds, not a hang.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_killed_rank_ends_the_run_instead_of_hanging() {
+    use std::time::{Duration, Instant};
+    let dir = fresh_dir("mpi", "killed");
+    let dir_s = dir.to_string_lossy().into_owned();
+    let mut job = Command::new("mpirun")
+        .args(["--allow-run-as-root", "--oversubscribe", "-np", "2"])
+        .args(["-x", "RAYON_NUM_THREADS=1"])
+        .arg(env!("CARGO_BIN_EXE_hydrokit-e2e"))
+        .args(["run", "sedov-mesh", "--quiet", "--out", &dir_s])
+        .args(["--set", "initial.resolution=256", "--set", "t_end=1.0"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Running: the initial snapshot is written once every rank has its block.
+    let start = Instant::now();
+    while !dir.join("snapshot_0000.csv").exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let ranks = children(job.id());
+    assert_eq!(ranks.len(), 2, "mpirun's children: {ranks:?}");
+    // The higher pid: the rank started last, rank 1 here.
+    let victim = *ranks.iter().max().unwrap();
+    let killed = Command::new("kill")
+        .args(["-9", &victim.to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = job.try_wait().unwrap() {
+            break s;
+        }
+        if start.elapsed() > Duration::from_secs(60) {
+            let _ = job.kill();
+            panic!("the run hung after a rank was killed");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let out = job.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!status.success(), "a run with a killed rank succeeded");
+    assert!(
+        err.contains("signal 9") || err.contains("Killed") || err.contains("killed"),
+        "the error does not say a process was killed: {err}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
