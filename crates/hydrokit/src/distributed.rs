@@ -37,6 +37,7 @@ use crate::scene::{Initial, Method, Scene};
 use crate::sim::{Comparison, Conserved, Geometry, SimError, SimState, Simulation, StateError};
 use hydrokit_mesh::{Block, Boundary, Decomposition, Euler, EulerState, Halo, Mesh, MeshError};
 use mpi::collective::SystemOperation;
+use mpi::datatype::Equivalence;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use std::cell::{Cell, RefCell};
@@ -79,7 +80,7 @@ static SET_UP: AtomicBool = AtomicBool::new(false);
 /// the checkpoint could not be read), tells the waiting ranks to stop.
 pub fn release() {
     if ranks() > 1 && world().rank() == 0 && !SET_UP.swap(true, Ordering::SeqCst) {
-        broadcast_bytes(&mut Vec::new());
+        broadcast_vec(&mut Vec::<u8>::new());
     }
 }
 
@@ -96,24 +97,12 @@ const TAG_STATE: i32 = 101;
 
 /// Broadcasts rank 0's `v` (its length first; an empty one is not sent:
 /// MPI refuses the dangling pointer of an empty buffer).
-fn broadcast_u64s(v: &mut Vec<u64>) {
+fn broadcast_vec<T: Equivalence + Default + Clone>(v: &mut Vec<T>) {
     let w = world();
     let root = w.process_at_rank(0);
     let mut len = v.len() as u64;
     root.broadcast_into(&mut len);
-    v.resize(len as usize, 0);
-    if len > 0 {
-        root.broadcast_into(&mut v[..]);
-    }
-}
-
-/// [`broadcast_u64s`] for bytes.
-fn broadcast_bytes(v: &mut Vec<u8>) {
-    let w = world();
-    let root = w.process_at_rank(0);
-    let mut len = v.len() as u64;
-    root.broadcast_into(&mut len);
-    v.resize(len as usize, 0);
+    v.resize(len as usize, T::default());
     if len > 0 {
         root.broadcast_into(&mut v[..]);
     }
@@ -201,9 +190,14 @@ impl<const D: usize> Part<D> {
     fn message<T>(&self, r: &Result<T, MeshError>) -> Vec<u8> {
         match r {
             Err(MeshError::Remote { .. }) | Ok(_) => Vec::new(),
-            Err(e) => crate::mesh_run::mesh_error(self.euler.steps(), self.t, e.clone())
-                .to_string()
-                .into_bytes(),
+            Err(e) => crate::mesh_run::mesh_error(
+                self.euler.steps(),
+                self.t,
+                e.clone(),
+                &self.halo.block().whole,
+            )
+            .to_string()
+            .into_bytes(),
         }
     }
 
@@ -297,18 +291,14 @@ impl<const D: usize> Leader<D> {
         let msg = self.part.message(&own);
         let first = first_error(msg, self.ranks);
         match (own, first) {
-            (Err(e), Some((0, _))) => Err(crate::mesh_run::mesh_error(
+            (Err(e), Some((0, _))) | (Err(e), None) => Err(crate::mesh_run::mesh_error(
                 self.part.euler.steps(),
                 self.part.t,
                 e,
+                &self.part.halo.block().whole,
             )),
             (_, Some((rank, message))) => Err(SimError::Rank { rank, message }),
             (Ok(v), None) => Ok(v),
-            (Err(e), None) => Err(crate::mesh_run::mesh_error(
-                self.part.euler.steps(),
-                self.part.t,
-                e,
-            )),
         }
     }
 
@@ -525,7 +515,7 @@ fn build_root<const D: usize>(
         Ok(m) => m.clone(),
         Err(_) => Vec::new(),
     };
-    broadcast_bytes(&mut msg);
+    broadcast_vec(&mut msg);
     let whole = whole?;
     let mesh = *whole.state.mesh();
     let own = part(scene, mesh, whole.bc, 0, ranks);
@@ -536,7 +526,7 @@ fn build_root<const D: usize>(
     };
     let first = first_error(own_msg, ranks);
     let mut ok = vec![u64::from(first.is_none())];
-    broadcast_u64s(&mut ok);
+    broadcast_vec(&mut ok);
     match first {
         Some((0, _)) => {
             return Err(own
@@ -564,7 +554,7 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
     let checked = check_distributable(scene, ranks);
     if let Err(e) = checked {
         // The other ranks wait for the set-up: an empty one ends them.
-        broadcast_bytes(&mut Vec::new());
+        broadcast_vec(&mut Vec::<u8>::new());
         return Err(e);
     }
     match scene.dimension {
@@ -572,7 +562,7 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
         2 => build_root::<2>(scene, ranks),
         3 => build_root::<3>(scene, ranks),
         d => {
-            broadcast_bytes(&mut Vec::new());
+            broadcast_vec(&mut Vec::<u8>::new());
             Err(SimError::Build(format!("invalid dimension {d}")))
         }
     }
@@ -596,8 +586,8 @@ pub fn serve() -> bool {
     let ranks = world().size() as usize;
     // A run and a resume each build once; keep serving until rank 0 stops
     // sending set-ups (an empty one, or a QUIT after a run).
-    let mut msg = Vec::new();
-    broadcast_bytes(&mut msg);
+    let mut msg = Vec::<u8>::new();
+    broadcast_vec(&mut msg);
     if msg.is_empty() {
         return false;
     }
@@ -632,8 +622,8 @@ fn serve_block<const D: usize>(head: &[u64], text: &str, rank: usize, ranks: usi
         Ok(_) => Vec::new(),
         Err(e) => e.to_string().into_bytes(),
     });
-    let mut ok = Vec::new();
-    broadcast_u64s(&mut ok);
+    let mut ok = Vec::<u64>::new();
+    broadcast_vec(&mut ok);
     let (Ok(mut part), Some(1)) = (built, ok.first().copied()) else {
         return false;
     };

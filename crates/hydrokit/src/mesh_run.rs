@@ -66,8 +66,18 @@ fn limiter(name: Option<&str>) -> Result<Limiter, SimError> {
     }
 }
 
-/// A mesh crate's error as the pipeline's, at `step` (starting at `time`).
-pub(crate) fn mesh_error(step: u64, time: f64, e: MeshError) -> SimError {
+/// A mesh crate's error as the pipeline's, at `step` (starting at `time`),
+/// on a mesh of `n` cells per axis (a cell is named by its flat index,
+/// x fastest, as the snapshots order cells).
+pub(crate) fn mesh_error(step: u64, time: f64, e: MeshError, n: &[usize]) -> SimError {
+    let flat = |cell: &[usize]| {
+        let mut stride = 1;
+        cell.iter().zip(n).fold(0, |acc, (&c, &m)| {
+            let v = acc + c * stride;
+            stride *= m;
+            v
+        })
+    };
     match e {
         MeshError::Positivity {
             cell,
@@ -84,7 +94,7 @@ pub(crate) fn mesh_error(step: u64, time: f64, e: MeshError) -> SimError {
             step,
             time,
             element: "cell",
-            index: cell.first().copied().unwrap_or(0),
+            index: flat(&cell),
             quantity,
             value,
         },
@@ -370,13 +380,13 @@ impl<const D: usize> Simulation for EulerRun<D> {
     fn dt(&mut self) -> Result<f64, SimError> {
         self.euler
             .dt(&self.state, self.cfl)
-            .map_err(|e| mesh_error(self.euler.steps(), self.t, e))
+            .map_err(|e| mesh_error(self.euler.steps(), self.t, e, &self.state.mesh().n()))
     }
     fn step(&mut self, dt: f64) -> Result<(), SimError> {
-        let (step, t) = (self.euler.steps(), self.t);
+        let (step, t, n) = (self.euler.steps(), self.t, self.state.mesh().n());
         self.euler
             .step(&mut self.state, dt)
-            .map_err(|e| mesh_error(step, t, e))?;
+            .map_err(|e| mesh_error(step, t, e, &n))?;
         self.flux_passes += flux_passes(self.euler.scheme());
         self.t += dt;
         Ok(())
@@ -722,13 +732,13 @@ impl Simulation for AdvectionRun {
     fn dt(&mut self) -> Result<f64, SimError> {
         self.adv
             .dt(self.cfl)
-            .map_err(|e| mesh_error(self.adv.steps(), self.t, e))
+            .map_err(|e| mesh_error(self.adv.steps(), self.t, e, &self.u.mesh().n()))
     }
     fn step(&mut self, dt: f64) -> Result<(), SimError> {
-        let (s, t) = (self.adv.steps(), self.t);
+        let (s, t, n) = (self.adv.steps(), self.t, self.u.mesh().n());
         self.adv
             .step(&mut self.u, dt)
-            .map_err(|e| mesh_error(s, t, e))?;
+            .map_err(|e| mesh_error(s, t, e, &n))?;
         self.t += dt;
         Ok(())
     }
@@ -883,10 +893,10 @@ impl Simulation for DiffusionRun {
         Ok(self.dt)
     }
     fn step(&mut self, dt: f64) -> Result<(), SimError> {
-        let (s, t) = (self.diff.steps(), self.t);
+        let (s, t, n) = (self.diff.steps(), self.t, self.u.mesh().n());
         self.diff
             .step(&mut self.u, dt)
-            .map_err(|e| mesh_error(s, t, e))?;
+            .map_err(|e| mesh_error(s, t, e, &n))?;
         self.t += dt;
         Ok(())
     }

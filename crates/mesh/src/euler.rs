@@ -1803,16 +1803,7 @@ fn repair_all<const D: usize>(
         }
         repair::<D>(geom, rows, gamma, w, base, flux, coef, out, o);
         repaired += 1;
-        for cell in neighbourhood(geom, o) {
-            if !is_interior(geom, cell) {
-                continue;
-            }
-            if unphysical::<D>(&out[cell * nvar..(cell + 1) * nvar], gamma).is_some() {
-                bad.insert(cell);
-            } else {
-                bad.remove(&cell);
-            }
-        }
+        recheck::<D>(geom, gamma, out, o, &mut bad);
         if bad.first() == Some(&o) {
             break;
         }
@@ -1823,6 +1814,28 @@ fn repair_all<const D: usize>(
         (o, q, v)
     });
     (repaired as u64, first)
+}
+
+/// After a repair around cell `o`: its interior neighbourhood in or out of
+/// the set of unphysical cells as each cell now is.
+fn recheck<const D: usize>(
+    geom: &Geom<D>,
+    gamma: f64,
+    out: &[f64],
+    o: usize,
+    bad: &mut BTreeSet<usize>,
+) {
+    let nvar = nv(D);
+    for cell in neighbourhood(geom, o) {
+        if !is_interior(geom, cell) {
+            continue;
+        }
+        if unphysical::<D>(&out[cell * nvar..(cell + 1) * nvar], gamma).is_some() {
+            bad.insert(cell);
+        } else {
+            bad.remove(&cell);
+        }
+    }
 }
 
 /// Cell `c` and its 2D face neighbours that lie in storage (some may be
@@ -1950,16 +1963,7 @@ fn repair_halo<const D: usize>(
         }
         if let Some(o) = local(first) {
             repair::<D>(geom, rows, gamma, w, base, flux, coef, out, o);
-            for cell in neighbourhood(geom, o) {
-                if !is_interior(geom, cell) {
-                    continue;
-                }
-                if unphysical::<D>(&out[cell * nvar..(cell + 1) * nvar], gamma).is_some() {
-                    bad.insert(cell);
-                } else {
-                    bad.remove(&cell);
-                }
-            }
+            recheck::<D>(geom, gamma, out, o, &mut bad);
         }
         repaired += 1;
         last = Some(first);
