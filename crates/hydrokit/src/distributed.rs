@@ -584,8 +584,8 @@ pub fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> 
 pub fn serve() -> bool {
     let rank = world().rank() as usize;
     let ranks = world().size() as usize;
-    // A run and a resume each build once; keep serving until rank 0 stops
-    // sending set-ups (an empty one, or a QUIT after a run).
+    // A run and a resume each build once: one set-up (empty when rank 0
+    // could not build), then commands until QUIT.
     let mut msg = Vec::<u8>::new();
     broadcast_vec(&mut msg);
     if msg.is_empty() {

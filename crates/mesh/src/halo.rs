@@ -100,9 +100,6 @@ impl<const D: usize> Decomposition<D> {
         ) {
             if d == D - 1 {
                 parts[d] = left;
-                if whole[d] / left < min_cells {
-                    return;
-                }
                 if (0..D).any(|e| whole[e] / parts[e] < min_cells) {
                     return;
                 }
