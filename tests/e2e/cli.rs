@@ -5,6 +5,7 @@ use hydrokit::output::{read_snapshot_csv, read_summary};
 use std::path::PathBuf;
 
 use crate::common::cli as hydrokit;
+use crate::common::Launch;
 
 fn temp(name: &str) -> PathBuf {
     crate::common::fresh_dir("cli", name)
@@ -24,7 +25,7 @@ fn run_writes_snapshots_summary_and_plot() {
             "--out",
         ])
         .arg(&out)
-        .output()
+        .run_output()
         .unwrap();
     assert!(
         status.status.success(),
@@ -62,7 +63,7 @@ fn run_writes_snapshots_summary_and_plot() {
             "--out",
         ])
         .arg(&out)
-        .status()
+        .run_status()
         .unwrap();
     assert!(status.success());
     let t = read_snapshot_csv(&out.join("snapshot_0000.csv")).unwrap();
@@ -73,7 +74,7 @@ fn run_writes_snapshots_summary_and_plot() {
 
 #[test]
 fn list_show_and_errors() {
-    let out = hydrokit().arg("list").output().unwrap();
+    let out = hydrokit().arg("list").run_output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
     assert_eq!(
@@ -81,7 +82,7 @@ fn list_show_and_errors() {
         hydrokit::scene::BUILT_IN.len() + 1,
         "{text}"
     );
-    let out = hydrokit().args(["show", "sedov"]).output().unwrap();
+    let out = hydrokit().args(["show", "sedov"]).run_output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
     assert!(text.contains("generator = \"sedov\""));
     // The shown TOML is a valid scene file.
@@ -97,10 +98,10 @@ fn list_show_and_errors() {
             "--out",
         ])
         .arg(temp("show-run"))
-        .status()
+        .run_status()
         .unwrap();
     assert!(out.success());
-    let out = hydrokit().args(["run", "nosuch"]).output().unwrap();
+    let out = hydrokit().args(["run", "nosuch"]).run_output().unwrap();
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.starts_with("error: unknown scene \"nosuch\""), "{err}");
@@ -115,7 +116,7 @@ fn an_unstable_run_stops_with_the_step_particle_and_quantity_and_keeps_its_last_
     let result = hydrokit()
         .args(["run", "sod", "--set", "numerics.cfl=8", "-q", "--out"])
         .arg(&out)
-        .output()
+        .run_output()
         .unwrap();
     assert_eq!(result.status.code(), Some(1));
     let err = String::from_utf8_lossy(&result.stderr);
@@ -149,7 +150,7 @@ fn an_unstable_run_stops_with_the_step_particle_and_quantity_and_keeps_its_last_
             "--out",
         ])
         .arg(&out)
-        .output()
+        .run_output()
         .unwrap();
     assert_eq!(result.status.code(), Some(1));
     let err = String::from_utf8_lossy(&result.stderr);

@@ -483,6 +483,7 @@ mod hdf5_files {
 
     #[test]
     fn bad_swift_files_name_the_dataset_and_row() {
+        let _files = crate::common::hdf5_files_open();
         let m = refused_hdf5(|_, p| p.unlink("Masses").unwrap());
         assert_says(&m, &["ic.hdf5", "dataset /PartType0/Masses", "is missing"]);
         let m = refused_hdf5(|_, p| {
@@ -604,6 +605,7 @@ mod hdf5_files {
 
     #[test]
     fn a_swift_file_runs_and_an_hdf5_snapshot_restarts() {
+        let _files = crate::common::hdf5_files_open();
         let dir = TempDir::new("swift");
         swift_file(&dir.path().join("ic.hdf5"), 256, |_, p| {
             let ids: Vec<u64> = (0..256).map(|k| 1000 + k).collect();
@@ -646,6 +648,7 @@ mod hdf5_files {
 
     #[test]
     fn an_athdf_snapshot_restarts_as_its_csv_does() {
+        let _files = crate::common::hdf5_files_open();
         let dir = TempDir::new("athdf");
         let sets = [
             "initial.resolution=24",

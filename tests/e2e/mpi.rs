@@ -4,7 +4,7 @@
 //! distributed is refused with its reason; a killed rank ends the run.
 //! Needs Open MPI's `mpirun` on PATH (`.ci/run` installs it).
 
-use crate::common::{cli, fresh_dir};
+use crate::common::{cli, fresh_dir, Launch};
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::{Command, Output};
@@ -17,7 +17,7 @@ fn mpirun(ranks: usize, args: &[&str]) -> Output {
         .args(["-x", "RAYON_NUM_THREADS=1"])
         .arg(env!("CARGO_BIN_EXE_hydrokit-e2e"))
         .args(args)
-        .output()
+        .run_output()
         .expect("mpirun runs (install Open MPI: apt-get install openmpi-bin libopenmpi-dev)")
 }
 
@@ -25,7 +25,7 @@ fn one_rank(args: &[&str]) -> Output {
     cli()
         .env("RAYON_NUM_THREADS", "1")
         .args(args)
-        .output()
+        .run_output()
         .unwrap()
 }
 
@@ -229,7 +229,7 @@ fn a_killed_rank_ends_the_run_instead_of_hanging() {
         .args(["--set", "initial.resolution=256", "--set", "t_end=1.0"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
-        .spawn()
+        .start()
         .unwrap();
     // Running: the initial snapshot is written once every rank has its block.
     let start = Instant::now();
@@ -247,7 +247,7 @@ fn a_killed_rank_ends_the_run_instead_of_hanging() {
     let victim = *ranks.iter().max().unwrap();
     let killed = Command::new("kill")
         .args(["-9", &victim.to_string()])
-        .status()
+        .run_status()
         .unwrap();
     assert!(killed.success());
     let start = Instant::now();

@@ -646,6 +646,7 @@ mod hdf5_snapshots {
 
     #[test]
     fn swift_layout_writes_and_reads_back() {
+        let _files = crate::common::hdf5_files_open();
         let dir = TempDir::new("hdf5");
         let n = 7;
         let t = sph_table_2d(n);
@@ -734,6 +735,7 @@ mod hdf5_snapshots {
 
     #[test]
     fn bad_hdf5_input_is_refused_without_leaving_files() {
+        let _files = crate::common::hdf5_files_open();
         let dir = TempDir::new("hdf5-bad");
         let path = dir.path().join("s.hdf5");
         let t = sph_table_2d(3);

@@ -7,6 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common::cli as hydrokit;
+use crate::common::Launch;
 
 fn temp(name: &str) -> PathBuf {
     crate::common::fresh_dir("sig", name)
@@ -29,7 +30,7 @@ fn start(out: &Path) -> Child {
         .arg("--out")
         .arg(out)
         .stderr(Stdio::piped())
-        .spawn()
+        .start()
         .unwrap()
 }
 
@@ -47,7 +48,7 @@ fn interrupt(child: &Child, out: &Path, signal: &str) {
     std::thread::sleep(Duration::from_millis(300));
     let status = Command::new("kill")
         .args([signal, &child.id().to_string()])
-        .status()
+        .run_status()
         .unwrap();
     assert!(status.success());
 }
@@ -60,7 +61,7 @@ fn sigint_writes_a_checkpoint_and_the_resumed_run_matches_the_uninterrupted_one(
         .args(SCENE)
         .arg("--out")
         .arg(&full)
-        .status()
+        .run_status()
         .unwrap();
     assert!(status.success());
 
@@ -85,7 +86,7 @@ fn sigint_writes_a_checkpoint_and_the_resumed_run_matches_the_uninterrupted_one(
     let status = hydrokit()
         .args(["resume", "-q"])
         .arg(&checkpoint)
-        .status()
+        .run_status()
         .unwrap();
     assert!(status.success());
     for name in ["snapshot_0001.csv", "snapshot_0002.csv"] {
@@ -128,7 +129,7 @@ fn resume_refuses_a_corrupted_checkpoint_with_a_clear_message() {
             "--out",
         ])
         .arg(&out)
-        .status()
+        .run_status()
         .unwrap();
     assert!(status.success());
     let path = out.join("checkpoint.hkc");
@@ -136,19 +137,19 @@ fn resume_refuses_a_corrupted_checkpoint_with_a_clear_message() {
     let n = bytes.len();
     bytes[n / 2] ^= 0x01;
     std::fs::write(&path, &bytes).unwrap();
-    let result = hydrokit().arg("resume").arg(&path).output().unwrap();
+    let result = hydrokit().arg("resume").arg(&path).run_output().unwrap();
     assert_eq!(result.status.code(), Some(1));
     let err = String::from_utf8_lossy(&result.stderr);
     assert!(err.starts_with("error: checkpoint `"), "{err}");
     assert!(err.contains("is corrupted"), "{err}");
     std::fs::write(&path, &bytes[..n / 2]).unwrap();
-    let result = hydrokit().arg("resume").arg(&path).output().unwrap();
+    let result = hydrokit().arg("resume").arg(&path).run_output().unwrap();
     let err = String::from_utf8_lossy(&result.stderr);
     assert!(err.contains("is truncated"), "{err}");
     // A bad schedule is refused by the argument parser.
     let result = hydrokit()
         .args(["run", "sod", "--checkpoint-every", "soon"])
-        .output()
+        .run_output()
         .unwrap();
     assert_eq!(result.status.code(), Some(2));
     let err = String::from_utf8_lossy(&result.stderr);

@@ -5,8 +5,9 @@
 
 use hydrokit::scene::{Scene, Source};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{RwLock, RwLockWriteGuard};
 
 /// A fresh directory under the system temporary directory, removed on drop
 /// unless `KEEP_OUTPUT` is set.
@@ -50,6 +51,54 @@ pub fn scene(name: &str, sets: &[&str]) -> Scene {
 /// package's `hydrokit-e2e` binary.
 pub fn cli() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hydrokit-e2e"))
+}
+
+/// Held exclusively while a test has HDF5 files open in this process, and
+/// shared while a test starts a child process.
+///
+/// The HDF5 library opens files without close-on-exec and locks them with
+/// `flock`. A child started while a test holds a file open for writing
+/// inherits the descriptor, and with it the lock, for its whole life: the
+/// test's next open of that file then fails with "unable to lock file"
+/// (seen in CI when the HDF5 tests ran beside the CLI and MPI tests).
+static FORK: RwLock<()> = RwLock::new(());
+
+/// Call first in a test that opens HDF5 files in this process (through
+/// the library or the `hdf5` crate): no child process starts while the
+/// guard lives.
+pub fn hdf5_files_open() -> RwLockWriteGuard<'static, ()> {
+    FORK.write().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Child processes for the tests, started while no HDF5 file is open in
+/// this process (see [`hdf5_files_open`]); use these in place of
+/// `Command::output`, `status` and `spawn`.
+pub trait Launch {
+    /// As `Command::output`: stdin empty, stdout and stderr captured.
+    fn run_output(&mut self) -> std::io::Result<Output>;
+    /// As `Command::status`: the parent's stdio.
+    fn run_status(&mut self) -> std::io::Result<ExitStatus>;
+    /// As `Command::spawn`.
+    fn start(&mut self) -> std::io::Result<Child>;
+}
+
+impl Launch for Command {
+    fn run_output(&mut self) -> std::io::Result<Output> {
+        self.stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .start()?
+            .wait_with_output()
+    }
+    fn run_status(&mut self) -> std::io::Result<ExitStatus> {
+        self.start()?.wait()
+    }
+    fn start(&mut self) -> std::io::Result<Child> {
+        // Only the fork needs the guard: what the child inherits is what
+        // is open at that moment.
+        let _guard = FORK.read().unwrap_or_else(|e| e.into_inner());
+        self.spawn()
+    }
 }
 
 /// A path under the system temporary directory, named by `tag`, `name` and
