@@ -65,6 +65,33 @@ pub enum GridError {
         /// Upper bound.
         hi: f64,
     },
+    /// A position outside the bounds of a domain decomposition's key
+    /// space (the periodic box, or the bounds given for open axes).
+    #[error(
+        "particle {particle}: coordinate {axis} = {value} is outside the decomposition's bounds [{lo}, {hi}]"
+    )]
+    OutsideBounds {
+        /// Index of the particle.
+        particle: usize,
+        /// The axis.
+        axis: usize,
+        /// The coordinate.
+        value: f64,
+        /// Lower bound.
+        lo: f64,
+        /// Upper bound.
+        hi: f64,
+    },
+    /// A parameter of a domain decomposition out of its range.
+    #[error("domain decomposition: {what} = {value} {reason}")]
+    InvalidDecomposition {
+        /// The parameter.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
     /// Positions and radii of different lengths.
     #[error("{positions} positions but {radii} radii")]
     LengthMismatch {
@@ -128,6 +155,19 @@ impl GridError {
                 lo,
                 hi,
             } => Self::OutsidePeriodicBox {
+                particle: n(particle),
+                axis,
+                value,
+                lo,
+                hi,
+            },
+            Self::OutsideBounds {
+                particle,
+                axis,
+                value,
+                lo,
+                hi,
+            } => Self::OutsideBounds {
                 particle: n(particle),
                 axis,
                 value,

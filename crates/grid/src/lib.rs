@@ -11,6 +11,10 @@
 //! * [`NeighbourGrid::order`], the cell-order permutation for reordering
 //!   particle arrays;
 //! * [`Skin`], the Verlet-skin test that says when a rebuild is due.
+//! * [`Domains`], [`KeySpace`] and [`HaloMap`], for runs on many ranks:
+//!   the Morton curve cut into contiguous pieces of equal measured work,
+//!   and the particles each rank must send the others (a superset of the
+//!   true halo, from each rank's own particles and the others' reach).
 //!
 //! ```
 //! use hydrokit_grid::{NeighbourGrid, SimBox};
@@ -31,12 +35,14 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+mod domain;
 mod error;
 mod grid;
 mod morton;
 mod simbox;
 mod skin;
 
+pub use domain::{merge_histograms, Domains, HaloMap, KeySpace};
 pub use error::GridError;
 pub use grid::{permuted, CellPairs, NeighbourGrid, PairChunk, PairSweep, Pruned, PAIR_CHUNK};
 pub use simbox::{Axis, SimBox};
