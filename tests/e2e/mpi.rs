@@ -270,3 +270,90 @@ fn a_killed_rank_ends_the_run_instead_of_hanging() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The `communication` lines of a run's stderr, one per rank, as
+/// (rank, cells, messages, bytes sent, bytes received, rounds).
+fn traffic(stderr: &str) -> Vec<[u64; 6]> {
+    stderr
+        .lines()
+        .filter_map(|l| l.strip_prefix("communication: rank "))
+        .map(|l| {
+            let n: Vec<u64> = l
+                .split(|c: char| !c.is_ascii_digit())
+                .filter(|w| !w.is_empty())
+                .filter_map(|w| w.parse().ok())
+                .collect();
+            // rank, cells, messages, sent, received, rounds (the halo
+            // fraction's digits and the reductions follow).
+            [n[0], n[1], n[2], n[3], n[4], n[5]]
+        })
+        .collect()
+}
+
+fn summary_steps(dir: &Path) -> u64 {
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    s["steps"].as_u64().expect("steps in summary.json")
+}
+
+#[test]
+fn the_halo_traffic_is_what_the_decomposition_says() {
+    // 1-D Sod on 2 ranks: one face, van Leer (two sweeps a step), PLM (two
+    // ghost layers), three values per cell: each rank sends one 48-byte
+    // message per sweep.
+    let dir = fresh_dir("mpi", "traffic-1d");
+    let dir_s = dir.to_string_lossy().into_owned();
+    let out = mpirun(
+        2,
+        &[
+            "run",
+            "sod-mesh",
+            "--out",
+            &dir_s,
+            "--set",
+            "output.plot=false",
+        ],
+    );
+    ok(&out, "sod-mesh on 2 ranks");
+    let lines = traffic(&String::from_utf8_lossy(&out.stderr));
+    let steps = summary_steps(&dir);
+    assert_eq!(lines.len(), 2, "one line per rank");
+    for (r, [rank, cells, messages, sent, received, rounds]) in lines.into_iter().enumerate() {
+        assert_eq!(rank, r as u64);
+        assert!(cells > 0);
+        assert_eq!(rounds, 2 * steps, "rank {r}: two sweeps a step");
+        assert_eq!(messages, rounds, "rank {r}: one neighbour");
+        assert_eq!(sent, 48 * messages, "rank {r}: 2 cells × 3 values × 8 B");
+        assert_eq!(received, sent, "rank {r}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+
+    // 2-D periodic Kelvin–Helmholtz on 2×2 blocks, SSP-RK3 (three stages a
+    // step): every rank has a neighbour on each side of both axes, so four
+    // messages a round, and all ranks move the same bytes.
+    let dir = fresh_dir("mpi", "traffic-2d");
+    let dir_s = dir.to_string_lossy().into_owned();
+    let sets = [
+        "initial.resolution=32",
+        "t_end=0.02",
+        "physics.scheme=\"ssp-rk3\"",
+        "output.plot=false",
+    ];
+    let mut a = vec!["run", "kelvin-helmholtz-mesh", "--out", &dir_s];
+    for s in &sets {
+        a.extend(["--set", s]);
+    }
+    let out = mpirun(4, &a);
+    ok(&out, "kelvin-helmholtz-mesh on 4 ranks");
+    let lines = traffic(&String::from_utf8_lossy(&out.stderr));
+    let steps = summary_steps(&dir);
+    assert_eq!(lines.len(), 4, "one line per rank");
+    for [_, cells, messages, sent, received, rounds] in &lines {
+        assert_eq!(*cells, 16 * 16);
+        assert_eq!(*rounds, 3 * steps);
+        assert_eq!(*messages, 4 * rounds);
+        assert_eq!(received, sent);
+        assert_eq!(sent, &lines[0][3]);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

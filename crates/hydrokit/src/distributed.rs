@@ -43,6 +43,7 @@ use mpi::traits::*;
 use std::cell::{Cell, RefCell};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Mutex;
 
 /// The MPI environment of the process (MPI is finalised when it drops).
 pub struct Mpi {
@@ -94,6 +95,7 @@ const SCATTER: u64 = 4;
 /// Message tags: the halo uses 0..6 (axis·2 + side of the sender).
 const TAG_ERROR: i32 = 100;
 const TAG_STATE: i32 = 101;
+const TAG_TRAFFIC: i32 = 102;
 
 /// Broadcasts rank 0's `v` (its length first; an empty one is not sent:
 /// MPI refuses the dangling pointer of an empty buffer).
@@ -108,10 +110,71 @@ fn broadcast_vec<T: Equivalence + Default + Clone>(v: &mut Vec<T>) {
     }
 }
 
+/// What one rank's halo sent and received over a run, counted as it
+/// goes (the `communication` lines a distributed run prints at its end).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Traffic {
+    /// The rank.
+    pub rank: u64,
+    /// Cells of its block (without ghosts).
+    pub cells: u64,
+    /// Exchange rounds: one before each sweep, every cut axis in turn.
+    pub rounds: u64,
+    /// Ghost messages sent.
+    pub messages: u64,
+    /// Bytes of ghost values sent.
+    pub bytes_sent: u64,
+    /// Bytes of ghost values received.
+    pub bytes_received: u64,
+    /// Global reductions (timestep, fallback rounds, agreements).
+    pub reductions: u64,
+}
+
+impl Traffic {
+    fn to_words(self) -> [u64; 7] {
+        [
+            self.rank,
+            self.cells,
+            self.rounds,
+            self.messages,
+            self.bytes_sent,
+            self.bytes_received,
+            self.reductions,
+        ]
+    }
+    fn from_words(w: &[u64]) -> Self {
+        let at = |k: usize| w.get(k).copied().unwrap_or(0);
+        Self {
+            rank: at(0),
+            cells: at(1),
+            rounds: at(2),
+            messages: at(3),
+            bytes_sent: at(4),
+            bytes_received: at(5),
+            reductions: at(6),
+        }
+    }
+
+    /// Ghost cells received per round over the block's cells: the halo
+    /// fraction (each ghost cell carries D + 2 values of 8 bytes).
+    pub fn halo_fraction(&self, dimension: usize) -> f64 {
+        if self.rounds == 0 || self.cells == 0 {
+            return 0.0;
+        }
+        let per_cell = 8 * (dimension as u64 + 2);
+        self.bytes_received as f64 / (per_cell * self.rounds) as f64 / self.cells as f64
+    }
+}
+
+/// Every rank's [`Traffic`] of the last distributed run, gathered by rank
+/// 0 when the run ends.
+static TRAFFIC: Mutex<Vec<Traffic>> = Mutex::new(Vec::new());
+
 /// The ghost exchange and reductions of one rank's block over MPI.
 struct MpiHalo<const D: usize> {
     dec: Decomposition<D>,
     rank: usize,
+    traffic: Traffic,
 }
 
 impl<const D: usize> Halo<D> for MpiHalo<D> {
@@ -127,10 +190,23 @@ impl<const D: usize> Halo<D> for MpiHalo<D> {
     ) -> Result<(), MeshError> {
         let w = world();
         let (dec, rank) = (self.dec, self.rank);
+        let t = &mut self.traffic;
+        // A round is one call per cut axis (an axis with no neighbour on
+        // either side exchanges nothing and is not called).
+        let first_cut = dec
+            .block(rank)
+            .neighbour
+            .iter()
+            .position(|s| *s != [false; 2]);
+        if first_cut == Some(axis) {
+            t.rounds += 1;
+        }
         mpi::request::scope(|scope| {
             let mut sends = Vec::new();
             for (side, data) in send.into_iter().enumerate() {
                 if let Some(o) = dec.neighbour(rank, axis, side) {
+                    t.messages += 1;
+                    t.bytes_sent += 8 * data.len() as u64;
                     let tag = (2 * axis + side) as i32;
                     let p = w.process_at_rank(o as i32);
                     sends.push(p.immediate_send_with_tag(scope, data, tag));
@@ -139,6 +215,7 @@ impl<const D: usize> Halo<D> for MpiHalo<D> {
             let mut recvs = Vec::new();
             for (side, data) in recv.into_iter().enumerate() {
                 if let Some(o) = dec.neighbour(rank, axis, side) {
+                    t.bytes_received += 8 * data.len() as u64;
                     // What the neighbour sent across its other side.
                     let tag = (2 * axis + 1 - side) as i32;
                     let p = w.process_at_rank(o as i32);
@@ -156,6 +233,7 @@ impl<const D: usize> Halo<D> for MpiHalo<D> {
     }
 
     fn min(&mut self, value: u64) -> Result<u64, MeshError> {
+        self.traffic.reductions += 1;
         let mut out = 0u64;
         world().all_reduce_into(&value, &mut out, SystemOperation::min());
         Ok(out)
@@ -357,6 +435,15 @@ impl<const D: usize> Leader<D> {
 impl<const D: usize> Drop for Leader<D> {
     fn drop(&mut self) {
         command(QUIT, 0);
+        // The other ranks answer QUIT with their traffic.
+        let mut all = vec![self.part.halo.traffic];
+        for r in 1..self.ranks {
+            let (w, _) = world()
+                .process_at_rank(r as i32)
+                .receive_vec_with_tag::<u64>(TAG_TRAFFIC);
+            all.push(Traffic::from_words(&w));
+        }
+        *TRAFFIC.lock().unwrap_or_else(|e| e.into_inner()) = all;
     }
 }
 
@@ -475,7 +562,15 @@ fn part<const D: usize>(
     Ok(Part {
         euler,
         state,
-        halo: MpiHalo { dec, rank },
+        halo: MpiHalo {
+            dec,
+            rank,
+            traffic: Traffic {
+                rank: rank as u64,
+                cells: block.n.iter().product::<usize>() as u64,
+                ..Traffic::default()
+            },
+        },
         cfl: scene.numerics.cfl.unwrap_or(0.8),
         t: 0.0,
         flux_passes: 0,
@@ -570,12 +665,44 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
 
 /// Runs `scene` on all ranks from rank 0.
 pub fn run(scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
-    crate::run::run_with(scene, options, &build)
+    let report = crate::run::run_with(scene, options, &build);
+    print_traffic(scene.dimension, options);
+    report
 }
 
 /// Resumes a checkpoint on all ranks from rank 0.
 pub fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> {
-    crate::run::resume_with(path, options, &build)
+    let report = crate::run::resume_with(path, options, &build);
+    let dimension = report.as_ref().map_or(0, |r| r.summary.dimension);
+    print_traffic(dimension, options);
+    report
+}
+
+/// Every rank's [`Traffic`] of the last distributed run (empty before one
+/// has ended), rank 0 first.
+pub fn traffic() -> Vec<Traffic> {
+    TRAFFIC.lock().unwrap_or_else(|e| e.into_inner()).clone()
+}
+
+/// One line per rank on stderr, unless the run is quiet: what its halo
+/// sent, and the halo fraction.
+fn print_traffic(dimension: usize, options: &RunOptions) {
+    if !options.progress {
+        return;
+    }
+    for t in traffic() {
+        eprintln!(
+            "communication: rank {} ({} cells): {} ghost messages, {} B sent, {} B received in {} rounds (halo fraction {:.4}), {} reductions",
+            t.rank,
+            t.cells,
+            t.messages,
+            t.bytes_sent,
+            t.bytes_received,
+            t.rounds,
+            t.halo_fraction(dimension),
+            t.reductions
+        );
+    }
 }
 
 /// Ranks other than 0: wait for rank 0's set-up, then serve its commands
@@ -656,7 +783,11 @@ fn serve_block<const D: usize>(head: &[u64], text: &str, rank: usize, ranks: usi
                     Err(e) => e.to_string().into_bytes(),
                 });
             }
-            _ => return clean,
+            _ => {
+                let words = part.halo.traffic.to_words();
+                w.process_at_rank(0).send_with_tag(&words[..], TAG_TRAFFIC);
+                return clean;
+            }
         }
     }
 }
