@@ -39,6 +39,11 @@ fn cloud<const D: usize>(
     (x, h, w)
 }
 
+/// The values of the particles `which` (one rank's share).
+fn pick<T: Copy>(which: &[usize], values: &[T]) -> Vec<T> {
+    which.iter().map(|&i| values[i]).collect()
+}
+
 /// Splits the particles among the ranks of a cut, as each rank would hold
 /// them, and checks the halo each rank receives against brute force.
 fn check<const D: usize>(simbox: &SimBox<D>, seed: u64, n: usize, ranks: usize, cluster: bool) {
@@ -53,11 +58,7 @@ fn check<const D: usize>(simbox: &SimBox<D>, seed: u64, n: usize, ranks: usize, 
         .collect();
     let histograms: Vec<Vec<(u64, u64)>> = parts
         .iter()
-        .map(|p| {
-            let px: Vec<_> = p.iter().map(|&i| x[i]).collect();
-            let pw: Vec<_> = p.iter().map(|&i| w[i]).collect();
-            fine.histogram(&px, &pw).unwrap()
-        })
+        .map(|p| fine.histogram(&pick(p, &x), &pick(p, &w)).unwrap())
         .collect();
     let merged = merge_histograms(&histograms);
     let whole = fine.histogram(&x, &w).unwrap();
@@ -94,19 +95,13 @@ fn check<const D: usize>(simbox: &SimBox<D>, seed: u64, n: usize, ranks: usize, 
     let coarse = KeySpace::for_reach(simbox, lo, hi, largest, 10).unwrap();
     let reaches: Vec<Vec<(u64, f64)>> = owned
         .iter()
-        .map(|p| {
-            let px: Vec<_> = p.iter().map(|&i| x[i]).collect();
-            let ph: Vec<_> = p.iter().map(|&i| h[i]).collect();
-            coarse.reach(&px, &ph).unwrap()
-        })
+        .map(|p| coarse.reach(&pick(p, &x), &pick(p, &h)).unwrap())
         .collect();
     let map = HaloMap::new(coarse, &reaches).unwrap();
     // What each rank receives, from every other rank's exports.
     let mut received: Vec<Vec<usize>> = vec![Vec::new(); ranks];
     for (p, mine) in owned.iter().enumerate() {
-        let px: Vec<_> = mine.iter().map(|&i| x[i]).collect();
-        let ph: Vec<_> = mine.iter().map(|&i| h[i]).collect();
-        let ex = map.exports(p, &px, &ph).unwrap();
+        let ex = map.exports(p, &pick(mine, &x), &pick(mine, &h)).unwrap();
         assert_eq!(ex.len(), ranks);
         assert!(ex[p].is_empty(), "rank {p} exports to itself");
         for (q, list) in ex.iter().enumerate() {
