@@ -25,14 +25,8 @@ use crate::{Axis, GridError, SimBox};
 use nalgebra::SVector;
 use std::collections::HashMap;
 
-/// Largest level of a key space in D dimensions (keys fit in 63 bits).
-const fn max_level(d: usize) -> u32 {
-    match d {
-        1 | 2 => 31,
-        3 => 21,
-        _ => (63 / d) as u32,
-    }
-}
+// The largest level of a key space is the grid's own Morton limit.
+use crate::grid::max_bits as max_level;
 
 fn invalid(what: &'static str, value: f64, reason: &'static str) -> GridError {
     GridError::InvalidDecomposition {
@@ -191,15 +185,7 @@ impl<const D: usize> KeySpace<D> {
         for (i, (x, &w)) in positions.iter().zip(work).enumerate() {
             keyed.push((self.key(i, x)?, w));
         }
-        keyed.sort_unstable_by_key(|&(k, _)| k);
-        let mut out: Vec<(u64, u64)> = Vec::new();
-        for (k, w) in keyed {
-            match out.last_mut() {
-                Some((last, sum)) if *last == k => *sum += w,
-                _ => out.push((k, w)),
-            }
-        }
-        Ok(out)
+        Ok(sum_by_key(keyed))
     }
 
     /// The cells `positions` occupy, each with the largest of `support`
@@ -298,10 +284,15 @@ impl<const D: usize> KeySpace<D> {
 /// Merges the ranks' histograms (each in key order) into one, summing the
 /// work of a cell over the ranks that have particles in it.
 pub fn merge_histograms(parts: &[Vec<(u64, u64)>]) -> Vec<(u64, u64)> {
-    let mut all: Vec<(u64, u64)> = parts.iter().flatten().copied().collect();
-    all.sort_unstable_by_key(|&(k, _)| k);
-    let mut out: Vec<(u64, u64)> = Vec::with_capacity(all.len());
-    for (k, w) in all {
+    sum_by_key(parts.iter().flatten().copied().collect())
+}
+
+/// (key, work) pairs in key order with the work of equal keys summed
+/// (integers, so the order of the sum does not matter).
+fn sum_by_key(mut pairs: Vec<(u64, u64)>) -> Vec<(u64, u64)> {
+    pairs.sort_unstable_by_key(|&(k, _)| k);
+    let mut out: Vec<(u64, u64)> = Vec::with_capacity(pairs.len());
+    for (k, w) in pairs {
         match out.last_mut() {
             Some((last, sum)) if *last == k => *sum += w,
             _ => out.push((k, w)),

@@ -262,7 +262,7 @@ fn round_up_f32(x: f64) -> f32 {
 }
 
 /// Largest level usable for Morton keys in D dimensions.
-const fn max_bits(d: usize) -> u32 {
+pub(crate) const fn max_bits(d: usize) -> u32 {
     match d {
         1 | 2 => 31,
         3 => 21,

@@ -174,6 +174,9 @@ static TRAFFIC: Mutex<Vec<Traffic>> = Mutex::new(Vec::new());
 struct MpiHalo<const D: usize> {
     dec: Decomposition<D>,
     rank: usize,
+    /// The first axis on which this block has a neighbour: its exchange
+    /// starts a round (an axis with no neighbour is not exchanged).
+    first_cut: Option<usize>,
     traffic: Traffic,
 }
 
@@ -191,14 +194,7 @@ impl<const D: usize> Halo<D> for MpiHalo<D> {
         let w = world();
         let (dec, rank) = (self.dec, self.rank);
         let t = &mut self.traffic;
-        // A round is one call per cut axis (an axis with no neighbour on
-        // either side exchanges nothing and is not called).
-        let first_cut = dec
-            .block(rank)
-            .neighbour
-            .iter()
-            .position(|s| *s != [false; 2]);
-        if first_cut == Some(axis) {
+        if self.first_cut == Some(axis) {
             t.rounds += 1;
         }
         mpi::request::scope(|scope| {
@@ -565,6 +561,7 @@ fn part<const D: usize>(
         halo: MpiHalo {
             dec,
             rank,
+            first_cut: block.neighbour.iter().position(|s| *s != [false; 2]),
             traffic: Traffic {
                 rank: rank as u64,
                 cells: block.n.iter().product::<usize>() as u64,
