@@ -618,7 +618,7 @@ fn plot_handles_constant_data() {
 #[cfg(feature = "hdf5")]
 mod hdf5_snapshots {
     use super::*;
-    use hydrokit::output::{write_snapshot_hdf5, Hdf5Header};
+    use hydrokit_cli::hdf5::{write_snapshot_hdf5, Hdf5Header};
 
     fn sph_table_2d(n: usize) -> Table {
         let mut t = Table::new();

@@ -1,9 +1,10 @@
 //! The hydrokit command line: `hydrokit run <scene|file.toml>`,
 //! `hydrokit resume <checkpoint>`, `hydrokit list`, `hydrokit show <scene>`.
 //!
-//! It lives in the library so that the `hydrokit` binary and the
-//! workspace's end-to-end tests run the same code: the binary's `main` is
-//! [`main`].
+//! It lives in the library so that the `hydrokit` binary (in
+//! `hydrokit-cli`, which adds the HDF5 formats and MPI runs behind its
+//! features) and the workspace's end-to-end tests run the same code:
+//! [`main`] without them, [`main_with`] with a [`Distribution`].
 //!
 //! SIGINT (Ctrl-C) and SIGTERM stop a run after the step in progress: it
 //! writes a checkpoint and a snapshot and exits with status 130. A second
@@ -83,31 +84,56 @@ enum Command {
     },
 }
 
+/// Runs spread over several processes, as `hydrokit-cli`'s `mpi` feature
+/// provides them over MPI (`mpirun -np N hydrokit run SCENE`).
+pub trait Distribution {
+    /// The number of processes (ranks) in the run.
+    fn ranks(&self) -> usize;
+    /// Whether this process is one of the ranks that serve rank 0's run
+    /// rather than running the command themselves.
+    fn serves(&self) -> bool;
+    /// Serves rank 0's run until it ends.
+    fn serve(&self);
+    /// Rank 0, after its command: lets the serving ranks go.
+    fn release(&self);
+    /// A scene's run on every rank.
+    ///
+    /// # Errors
+    /// As [`crate::run::run`], with the rank named where one failed.
+    fn run(&self, scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError>;
+    /// A checkpoint's resumed run on every rank.
+    ///
+    /// # Errors
+    /// As [`crate::run::resume`].
+    fn resume(&self, path: &Path, options: &RunOptions) -> Result<RunReport, RunError>;
+}
+
 /// Parses the process's arguments, runs the command, prints its output
 /// (errors on stderr) and returns the exit status: 0, 1 on an error, 130
 /// after an interrupt.
 pub fn main() -> ExitCode {
+    main_with(None)
+}
+
+/// [`main`] with runs spread by `distribution` when it has more than one
+/// rank: the serving ranks serve and return, rank 0 runs the command.
+pub fn main_with(distribution: Option<&dyn Distribution>) -> ExitCode {
     let cli = Cli::parse();
-    // Under `mpirun -np N` (the `mpi` feature) rank 0 runs the command and
-    // the other ranks serve its run (see `crate::distributed`).
-    #[cfg(feature = "mpi")]
-    let _mpi = match crate::distributed::Mpi::init() {
-        Some(mpi) if mpi.size() > 1 && mpi.rank() > 0 => {
-            if matches!(cli.command, Command::Run { .. } | Command::Resume { .. }) {
+    let distribution = distribution.filter(|d| d.ranks() > 1);
+    let served = matches!(cli.command, Command::Run { .. } | Command::Resume { .. });
+    if let Some(d) = distribution {
+        if d.serves() {
+            if served {
                 // mpirun passes signals to every rank: rank 0 acts on them.
                 let _ = interrupt_flag();
-                crate::distributed::serve();
+                d.serve();
             }
             return ExitCode::SUCCESS;
         }
-        mpi => mpi,
-    };
-    #[cfg(feature = "mpi")]
-    let served = matches!(cli.command, Command::Run { .. } | Command::Resume { .. });
-    let result = execute(cli.command);
-    #[cfg(feature = "mpi")]
-    if served {
-        crate::distributed::release();
+    }
+    let result = execute(cli.command, distribution);
+    if let (Some(d), true) = (distribution, served) {
+        d.release();
     }
     match result {
         Ok(text) => {
@@ -158,25 +184,7 @@ fn interrupt_flag() -> Result<Arc<AtomicBool>, Failure> {
     Ok(flag)
 }
 
-/// The run: on every rank under `mpirun` (the `mpi` feature), else here.
-fn run(scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
-    #[cfg(feature = "mpi")]
-    if crate::distributed::ranks() > 1 {
-        return crate::distributed::run(scene, options);
-    }
-    crate::run::run(scene, options)
-}
-
-/// The resume: on every rank under `mpirun` (the `mpi` feature), else here.
-fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> {
-    #[cfg(feature = "mpi")]
-    if crate::distributed::ranks() > 1 {
-        return crate::distributed::resume(path, options);
-    }
-    crate::run::resume(path, options)
-}
-
-fn execute(command: Command) -> Result<String, Failure> {
+fn execute(command: Command, distribution: Option<&dyn Distribution>) -> Result<String, Failure> {
     match command {
         Command::List => Ok(crate::scene::list_text()),
         Command::Show { scene } => {
@@ -205,7 +213,10 @@ fn execute(command: Command) -> Result<String, Failure> {
                 checkpoint_every,
                 interrupt: Some(interrupt_flag()?),
             };
-            let report = run(&scene, &options)?;
+            let report = match distribution {
+                Some(d) => d.run(&scene, &options)?,
+                None => crate::run::run(&scene, &options)?,
+            };
             Ok(if quiet {
                 String::new()
             } else {
@@ -226,7 +237,10 @@ fn execute(command: Command) -> Result<String, Failure> {
                 checkpoint_every,
                 interrupt: Some(interrupt_flag()?),
             };
-            let report = resume(&checkpoint, &options)?;
+            let report = match distribution {
+                Some(d) => d.resume(&checkpoint, &options)?,
+                None => crate::run::resume(&checkpoint, &options)?,
+            };
             let dir = out.unwrap_or_else(|| {
                 checkpoint
                     .parent()

@@ -17,8 +17,7 @@ pub use hydrokit_viscosity as viscosity;
 pub mod analysis;
 pub mod checkpoint;
 pub mod cli;
-#[cfg(feature = "mpi")]
-pub mod distributed;
+pub mod formats;
 // Initial-condition generators: internal to the pipelines (a scene is the
 // public way to ask for initial conditions).
 pub(crate) mod ic;

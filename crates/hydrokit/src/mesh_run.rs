@@ -69,7 +69,7 @@ fn limiter(name: Option<&str>) -> Result<Limiter, SimError> {
 /// A mesh crate's error as the pipeline's, at `step` (starting at `time`),
 /// on a mesh of `n` cells per axis (a cell is named by its flat index,
 /// x fastest, as the snapshots order cells).
-pub(crate) fn mesh_error(step: u64, time: f64, e: MeshError, n: &[usize]) -> SimError {
+pub fn mesh_error(step: u64, time: f64, e: MeshError, n: &[usize]) -> SimError {
     let flat = |cell: &[usize]| {
         let mut stride = 1;
         cell.iter().zip(n).fold(0, |acc, (&c, &m)| {
@@ -128,7 +128,7 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
 
 /// The Euler scheme a scene's physics names (`physics.scheme`,
 /// `physics.riemann`, `physics.limiter`).
-pub(crate) fn euler_scheme(ph: &crate::scene::Physics) -> Result<EulerScheme, SimError> {
+pub fn euler_scheme(ph: &crate::scene::Physics) -> Result<EulerScheme, SimError> {
     let riemann = match ph.riemann.as_deref().unwrap_or("hllc") {
         "hllc" => RiemannSolver::Hllc,
         "hlle" => RiemannSolver::Hlle,
@@ -166,7 +166,7 @@ pub(crate) fn euler_scheme(ph: &crate::scene::Physics) -> Result<EulerScheme, Si
 }
 
 /// The flux passes one step of `scheme` makes.
-pub(crate) fn flux_passes(scheme: EulerScheme) -> u64 {
+pub fn flux_passes(scheme: EulerScheme) -> u64 {
     match scheme.stepping {
         Stepping::VanLeer => 2,
         Stepping::Mol(MolIntegrator::Euler) => 1,
@@ -178,25 +178,35 @@ pub(crate) fn flux_passes(scheme: EulerScheme) -> u64 {
 
 /// Whether a scene's Euler run takes the positivity fallback: the Sedov
 /// blast's 10⁸ pressure jump needs it; a shock tube runs without it.
-pub(crate) fn euler_fallback(initial: &Initial) -> bool {
+pub fn euler_fallback(initial: &Initial) -> bool {
     matches!(initial, Initial::Sedov { .. })
 }
 
 /// The Euler equations on the mesh.
 pub struct EulerRun<const D: usize> {
-    pub(crate) euler: Euler<D>,
+    /// The solver (scheme, γ, fallback).
+    pub euler: Euler<D>,
     /// The boundary of each axis.
-    pub(crate) bc: [Boundary; D],
-    pub(crate) state: EulerState<D>,
+    pub bc: [Boundary; D],
+    /// The conserved state on the mesh.
+    pub state: EulerState<D>,
     initial: Initial,
-    pub(crate) gamma: f64,
-    pub(crate) cfl: f64,
-    pub(crate) t: f64,
-    pub(crate) flux_passes: u64,
+    /// The adiabatic index γ.
+    pub gamma: f64,
+    /// The Courant number.
+    pub cfl: f64,
+    /// The simulation time.
+    pub t: f64,
+    /// Flux passes made so far (the stage counter of the summary).
+    pub flux_passes: u64,
 }
 
 impl<const D: usize> EulerRun<D> {
-    pub(crate) fn new(scene: &Scene) -> Result<Self, SimError> {
+    /// The run a scene describes, with its initial state.
+    ///
+    /// # Errors
+    /// [`SimError::Build`] for a scene the Euler pipeline cannot run.
+    pub fn new(scene: &Scene) -> Result<Self, SimError> {
         let ph = &scene.physics;
         let scheme = euler_scheme(ph)?;
         let gamma = ph.gamma;

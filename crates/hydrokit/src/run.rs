@@ -133,7 +133,7 @@ pub fn run(scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
 }
 
 /// The pipeline builder a run uses: [`build`] on one process; the
-/// distributed runs of the `mpi` feature pass their own.
+/// distributed runs of `hydrokit-cli`'s `mpi` feature pass their own.
 pub type Builder = dyn Fn(&Scene) -> Result<Box<dyn Simulation>, SimError>;
 
 /// [`run`] with the pipeline from `build`.

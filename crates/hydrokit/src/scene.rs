@@ -1002,12 +1002,8 @@ impl Scene {
                 &format!("{:?} is listed twice", f.name()),
             ));
         }
-        if !cfg!(feature = "hdf5") && formats.contains(&Format::Hdf5) {
-            return Err(bad(
-                "output.formats",
-                listed(),
-                "\"hdf5\" needs hydrokit built with the `hdf5` feature (system HDF5 library; `cargo run --release -p hydrokit --features hdf5 -- run ...`)",
-            ));
+        if crate::formats::hdf5().is_none() && formats.contains(&Format::Hdf5) {
+            return Err(bad("output.formats", listed(), crate::formats::NO_HDF5));
         }
         let sphenix = self.method == Method::Sph && p.scheme.as_deref() == Some(SPHENIX);
         if let (Method::Sph, Some(other)) = (self.method, p.scheme.as_deref()) {

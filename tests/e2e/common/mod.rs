@@ -47,7 +47,7 @@ pub fn scene(name: &str, sets: &[&str]) -> Scene {
         .unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
-/// The hydrokit CLI (`hydrokit::cli::main`) as a process: the root
+/// The hydrokit CLI (`hydrokit_cli::main`) as a process: the root
 /// package's `hydrokit-e2e` binary.
 pub fn cli() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hydrokit-e2e"))
@@ -65,8 +65,12 @@ static FORK: RwLock<()> = RwLock::new(());
 
 /// Call first in a test that opens HDF5 files in this process (through
 /// the library or the `hdf5` crate): no child process starts while the
-/// guard lives.
+/// guard lives. It also installs the CLI's HDF5 formats in the facade, as
+/// the `hydrokit` binary does at start-up, so scenes in this process read
+/// and write HDF5.
 pub fn hdf5_files_open() -> RwLockWriteGuard<'static, ()> {
+    #[cfg(feature = "hdf5")]
+    hydrokit_cli::hdf5::install();
     FORK.write().unwrap_or_else(|e| e.into_inner())
 }
 

@@ -5,11 +5,12 @@
 //!   per unit mass), `A` (entropic function, P = A ρ^γ) or `p` (pressure);
 //!   optional `h` (hydrokit's smoothing length, the initial guess of the
 //!   h–ρ iteration) and `id`; any other column is ignored — or from HDF5 in
-//!   the SWIFT/GADGET layout (feature `hdf5`, `read_particles_hdf5`).
+//!   the SWIFT/GADGET layout (`hydrokit-cli`'s `hdf5` feature, see
+//!   [`crate::formats`]).
 //!   Every hydrokit SPH snapshot is valid input.
 //! * Mesh from CSV of cell centres `x` (`y`, `z`) with `rho`, `vx`…, `p` on
 //!   a complete uniform grid, rows in any order, or from an Athena++ `.athdf`
-//!   file (feature `hdf5`, `read_mesh_athdf`). Every hydrokit mesh snapshot
+//!   file (`hydrokit-cli`'s `hdf5` feature). Every hydrokit mesh snapshot
 //!   is valid input.
 //!
 //! Every value is checked: a missing column or dataset, a value that is not
@@ -19,17 +20,11 @@
 //! scene's and a truncated or malformed file are each an [`InputError`]
 //! naming the file, the column or dataset and the row.
 
-#[cfg(feature = "hdf5")]
-mod hdf5;
-
 use std::path::{Path, PathBuf};
 
 use thiserror::Error;
 
 use crate::output::{read_snapshot_csv, OutputError, Table};
-
-#[cfg(feature = "hdf5")]
-pub use hdf5::{read_mesh_athdf, read_particles_hdf5};
 
 /// A file of initial conditions that cannot be used.
 #[derive(Debug, Clone, PartialEq, Error)]
@@ -44,7 +39,8 @@ pub struct InputError {
 }
 
 impl InputError {
-    pub(crate) fn new(path: &Path, location: Option<String>, message: impl Into<String>) -> Self {
+    /// The error for `path`, at `location` (a line, column, dataset or row).
+    pub fn new(path: &Path, location: Option<String>, message: impl Into<String>) -> Self {
         InputError {
             path: path.to_path_buf(),
             location,
@@ -125,13 +121,13 @@ pub struct MeshData {
 }
 
 /// Where row `k` of CSV column `column` is: row k is on line k + 2.
-pub(crate) fn csv_row(column: &str, k: usize) -> String {
+pub fn csv_row(column: &str, k: usize) -> String {
     format!("column `{column}`, line {} (row {k})", k + 2)
 }
 
 /// What a value must be.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Range {
+pub enum Range {
     /// Finite.
     Finite,
     /// Finite and > 0.
@@ -141,7 +137,7 @@ pub(crate) enum Range {
 }
 
 /// Why `v` is out of `range`, if it is.
-fn violation(v: f64, range: Range) -> Option<&'static str> {
+pub fn violation(v: f64, range: Range) -> Option<&'static str> {
     if !v.is_finite() {
         return Some("is not finite");
     }
@@ -153,7 +149,10 @@ fn violation(v: f64, range: Range) -> Option<&'static str> {
 }
 
 /// Checks every value of a CSV column.
-pub(crate) fn check_values(
+///
+/// # Errors
+/// An [`InputError`] naming the column and line of the first bad value.
+pub fn check_values(
     path: &Path,
     column: &str,
     values: &[f64],
@@ -182,18 +181,27 @@ pub fn position_location(format: InputFormat, k: usize, a: usize) -> String {
 
 /// A field of [`ParticleData`], for naming where a bad value is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Field {
+pub enum Field {
+    /// The positions.
     Position,
+    /// The velocities.
     Velocity,
+    /// The masses.
     Mass,
+    /// The thermal column (u, A or P).
     Thermal,
+    /// The smoothing lengths.
     SmoothingLength,
+    /// The particle IDs.
     Id,
 }
 
 /// Checks every value's range and that IDs are unique; `locate(field, row,
 /// component)` names the place of a bad value in the file.
-pub(crate) fn check_particles(
+///
+/// # Errors
+/// An [`InputError`] at the first bad value.
+pub fn check_particles(
     path: &Path,
     data: &ParticleData,
     locate: impl Fn(Field, usize, usize) -> String,
@@ -333,7 +341,7 @@ fn read_table(path: &Path, dimension: usize, what: &str) -> Result<Table, InputE
 
 /// `columns[a][c]` as one vector per cell or particle: `columns.len()`
 /// values per row, rows in order.
-pub(crate) fn rows_of<C: AsRef<[f64]>>(columns: &[C], rows: usize) -> Vec<f64> {
+pub fn rows_of<C: AsRef<[f64]>>(columns: &[C], rows: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(rows * columns.len());
     for c in 0..rows {
         out.extend(columns.iter().map(|col| col.as_ref()[c]));
@@ -618,7 +626,8 @@ pub enum InputFormat {
 /// HDF5 file's SWIFT smoothing lengths to hydrokit's.
 ///
 /// # Errors
-/// An [`InputError`]; HDF5 in a build without the `hdf5` feature is one.
+/// An [`InputError`]; HDF5 in a process without the HDF5 formats installed
+/// ([`crate::formats`]) is one.
 pub fn read_particles(
     path: &Path,
     format: InputFormat,
@@ -627,20 +636,17 @@ pub fn read_particles(
 ) -> Result<ParticleData, InputError> {
     match format {
         InputFormat::Csv => read_particles_csv(path, dimension),
-        #[cfg(feature = "hdf5")]
-        InputFormat::Hdf5 => read_particles_hdf5(path, dimension, swift_h_per_h),
-        #[cfg(not(feature = "hdf5"))]
-        InputFormat::Hdf5 => {
-            let _ = swift_h_per_h;
-            Err(no_hdf5(path))
-        }
+        InputFormat::Hdf5 => crate::formats::hdf5()
+            .ok_or_else(|| no_hdf5(path))?
+            .read_particles(path, dimension, swift_h_per_h),
     }
 }
 
 /// Reads a mesh from `path` in `format`.
 ///
 /// # Errors
-/// An [`InputError`]; HDF5 in a build without the `hdf5` feature is one.
+/// An [`InputError`]; HDF5 in a process without the HDF5 formats installed
+/// ([`crate::formats`]) is one.
 pub fn read_mesh(
     path: &Path,
     format: InputFormat,
@@ -648,18 +654,12 @@ pub fn read_mesh(
 ) -> Result<MeshData, InputError> {
     match format {
         InputFormat::Csv => read_mesh_csv(path, dimension),
-        #[cfg(feature = "hdf5")]
-        InputFormat::Hdf5 => read_mesh_athdf(path, dimension),
-        #[cfg(not(feature = "hdf5"))]
-        InputFormat::Hdf5 => Err(no_hdf5(path)),
+        InputFormat::Hdf5 => crate::formats::hdf5()
+            .ok_or_else(|| no_hdf5(path))?
+            .read_mesh(path, dimension),
     }
 }
 
-#[cfg(not(feature = "hdf5"))]
 fn no_hdf5(path: &Path) -> InputError {
-    InputError::new(
-        path,
-        None,
-        "reading HDF5 needs hydrokit built with the `hdf5` feature (system HDF5 library; `cargo run --release -p hydrokit --features hdf5 -- run ...`)",
-    )
+    InputError::new(path, None, crate::formats::NO_HDF5)
 }

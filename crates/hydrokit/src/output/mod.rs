@@ -28,8 +28,6 @@
 //! kept).
 
 mod csv;
-#[cfg(feature = "hdf5")]
-mod hdf5;
 mod plot;
 mod snapshot;
 mod summary;
@@ -41,8 +39,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 pub use csv::{read_snapshot_csv, snapshot_file_name, write_snapshot_csv, Table};
-#[cfg(feature = "hdf5")]
-pub use hdf5::{write_mesh_athdf, write_snapshot_hdf5, Hdf5Header};
 pub use plot::{plot_svg, Curve, Panel, Scale, Style};
 pub use snapshot::{snapshot_files, snapshot_name, write_snapshot};
 pub use summary::{
@@ -147,7 +143,6 @@ pub enum OutputError {
         message: String,
     },
     /// The data given to an HDF5 writer are unusable.
-    #[cfg(feature = "hdf5")]
     #[error("cannot write HDF5 `{}`: {message}", path.display())]
     Hdf5Data {
         /// The file that was to be written.
@@ -156,7 +151,6 @@ pub enum OutputError {
         message: String,
     },
     /// The HDF5 library failed.
-    #[cfg(feature = "hdf5")]
     #[error("HDF5 error on `{}` while {action}: {source}", path.display())]
     Hdf5 {
         /// What was being done.
@@ -165,12 +159,13 @@ pub enum OutputError {
         path: PathBuf,
         /// The underlying error.
         #[source]
-        source: ::hdf5::Error,
+        source: Box<dyn std::error::Error + Send + Sync>,
     },
 }
 
 impl OutputError {
-    pub(crate) fn io(action: &'static str, path: &Path, source: io::Error) -> Self {
+    /// A failed file-system operation: `action` (such as "create") on `path`.
+    pub fn io(action: &'static str, path: &Path, source: io::Error) -> Self {
         OutputError::Io {
             action,
             path: path.to_path_buf(),
@@ -180,13 +175,13 @@ impl OutputError {
 }
 
 /// Creates `dir` (and its parents) if needed.
-pub(crate) fn ensure_dir(dir: &Path) -> Result<(), OutputError> {
+pub fn ensure_dir(dir: &Path) -> Result<(), OutputError> {
     fs::create_dir_all(dir).map_err(|e| OutputError::io("create directory", dir, e))
 }
 
 /// A name for a temporary file beside `target`, unique within the process
 /// and across processes.
-pub(crate) fn temporary_path(target: &Path) -> PathBuf {
+pub fn temporary_path(target: &Path) -> PathBuf {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let name = target
@@ -203,7 +198,7 @@ pub(crate) fn temporary_path(target: &Path) -> PathBuf {
 /// Writes `target` atomically: `fill` writes the contents into a temporary
 /// file in the same directory, which is then renamed over `target`. On any
 /// failure the temporary file is removed.
-pub(crate) fn write_atomic<F>(target: &Path, fill: F) -> Result<(), OutputError>
+pub fn write_atomic<F>(target: &Path, fill: F) -> Result<(), OutputError>
 where
     F: FnOnce(&mut dyn Write) -> io::Result<()>,
 {

@@ -48,9 +48,9 @@ pub fn snapshot_files(index: usize, formats: &[Format], particles: bool) -> Vec<
 /// as Noh's) lie outside the [0, BoxSize) that yt assumes.
 ///
 /// # Errors
-/// Whatever the format's writer reports; an `hdf5` format in a build
-/// without the `hdf5` feature is [`OutputError::Data`] (scenes refuse it
-/// earlier).
+/// Whatever the format's writer reports; an `hdf5` format in a process
+/// without the HDF5 formats installed ([`crate::formats`]) is
+/// [`OutputError::Data`] (scenes refuse it earlier).
 pub fn write_snapshot(
     dir: &Path,
     index: usize,
@@ -82,91 +82,23 @@ pub fn write_snapshot(
                 },
             ) => write_vtk_mesh(&path, time, cells, lower, upper, table)?,
             (Format::Hdf5, _) => {
-                #[cfg(feature = "hdf5")]
-                {
-                    hdf5_snapshot(&path, time, cycle, geometry, table)?;
-                    if !particles {
-                        files.push(path.clone());
-                        let mut xdmf = path.clone().into_os_string();
-                        xdmf.push(".xdmf");
-                        files.push(PathBuf::from(xdmf));
-                        continue;
-                    }
-                }
-                #[cfg(not(feature = "hdf5"))]
-                {
-                    let _ = cycle;
+                let Some(hdf5) = crate::formats::hdf5() else {
                     return Err(OutputError::Data {
                         path,
-                        message: "HDF5 output needs hydrokit built with the `hdf5` feature".into(),
+                        message: crate::formats::NO_HDF5.into(),
                     });
+                };
+                hdf5.write_snapshot(&path, time, cycle, geometry, table)?;
+                if !particles {
+                    files.push(path.clone());
+                    let mut xdmf = path.clone().into_os_string();
+                    xdmf.push(".xdmf");
+                    files.push(PathBuf::from(xdmf));
+                    continue;
                 }
             }
         }
         files.push(path);
     }
     Ok(files)
-}
-
-#[cfg(feature = "hdf5")]
-fn hdf5_snapshot(
-    path: &Path,
-    time: f64,
-    cycle: u64,
-    geometry: &Geometry,
-    table: &Table,
-) -> Result<(), OutputError> {
-    use super::{write_mesh_athdf, write_snapshot_hdf5, Hdf5Header};
-    const POSITIONS: [&str; 3] = ["x", "y", "z"];
-    match geometry {
-        Geometry::Mesh {
-            cells,
-            lower,
-            upper,
-            ..
-        } => write_mesh_athdf(path, time, cycle, cells, lower, upper, table),
-        Geometry::Particles {
-            axes,
-            swift_h_per_h,
-        } => {
-            let mut swift = Table::new();
-            let mut box_size = Vec::with_capacity(axes.len());
-            for (name, values) in &table.columns {
-                let axis = POSITIONS.iter().position(|p| p == name);
-                let values = match (axis.and_then(|a| axes.get(a)), name.as_str()) {
-                    (Some(Some((lo, hi))), _) if *lo != 0.0 => values
-                        .iter()
-                        .map(|x| {
-                            // Shifted into [0, L): a rounding up to L wraps to 0.
-                            let s = x - lo;
-                            if s >= hi - lo {
-                                0.0
-                            } else {
-                                s
-                            }
-                        })
-                        .collect(),
-                    (_, "h") => values.iter().map(|h| h * swift_h_per_h).collect(),
-                    _ => values.clone(),
-                };
-                swift.push(name, values)?;
-            }
-            for (a, bounds) in axes.iter().enumerate() {
-                box_size.push(match bounds {
-                    Some((lo, hi)) => hi - lo,
-                    None => table
-                        .column(POSITIONS[a])
-                        .map_or(1.0, |x| x.iter().fold(f64::MIN_POSITIVE, |m, &v| m.max(v))),
-                });
-            }
-            let header = Hdf5Header {
-                time,
-                box_size,
-                dimension: axes.len(),
-                particles: table.len(),
-                periodic: axes.iter().all(Option::is_some),
-            };
-            write_snapshot_hdf5(path, &header, &swift)
-        }
-    }
 }

@@ -1,4 +1,4 @@
-//! HDF5 initial conditions (feature `hdf5`): SPH particles in the
+//! HDF5 initial conditions: SPH particles in the
 //! SWIFT/GADGET layout and meshes in Athena++'s `.athdf` layout.
 
 use std::path::Path;
@@ -6,7 +6,7 @@ use std::path::Path;
 use ::hdf5::types::{FixedAscii, VarLenAscii, VarLenUnicode};
 use ::hdf5::{File, Group, H5Type};
 
-use super::{
+use hydrokit::input::{
     check_particles, position_location, rows_of, violation, Field, InputError, InputFormat,
     MeshData, ParticleData, Range, Thermal,
 };

@@ -1,8 +1,8 @@
-//! Distributed runs over MPI (the `mpi` feature): `mpirun -np N hydrokit
+//! Distributed runs over MPI (this crate's `mpi` feature): `mpirun -np N hydrokit
 //! run SCENE` cuts a mesh scene's Euler run into N blocks, one per rank,
 //! and writes the same files as one rank, to the byte.
 //!
-//! Rank 0 runs the ordinary driver ([`crate::run`]) on a [`Simulation`]
+//! Rank 0 runs the ordinary driver ([`hydrokit::run`]) on a [`Simulation`]
 //! whose every call it broadcasts to the other ranks as a command (the
 //! timestep, a step, a gather, a scatter), so the schedule of outputs,
 //! checkpoints, interrupts and stops is decided in one place and the other
@@ -31,10 +31,10 @@
 //! implicit solve would need a distributed linear solver); they are refused
 //! on more than one rank with an error naming the method.
 
-use crate::mesh_run::{euler_fallback, euler_scheme, EulerRun};
-use crate::run::{RunError, RunOptions, RunReport};
-use crate::scene::{Initial, Method, Scene};
-use crate::sim::{Comparison, Conserved, Geometry, SimError, SimState, Simulation, StateError};
+use hydrokit::mesh_run::{euler_fallback, euler_scheme, EulerRun};
+use hydrokit::run::{RunError, RunOptions, RunReport};
+use hydrokit::scene::{Initial, Method, Scene};
+use hydrokit::sim::{Comparison, Conserved, Geometry, SimError, SimState, Simulation, StateError};
 use hydrokit_mesh::{Block, Boundary, Decomposition, Euler, EulerState, Halo, Mesh, MeshError};
 use mpi::collective::SystemOperation;
 use mpi::datatype::Equivalence;
@@ -62,6 +62,29 @@ impl Mpi {
     /// The number of ranks.
     pub fn size(&self) -> usize {
         world().size() as usize
+    }
+}
+
+/// The CLI's runs on every rank: [`hydrokit::cli::main_with`] hands the
+/// command to rank 0 and the others serve it.
+impl hydrokit::cli::Distribution for Mpi {
+    fn ranks(&self) -> usize {
+        self.size()
+    }
+    fn serves(&self) -> bool {
+        self.rank() > 0
+    }
+    fn serve(&self) {
+        serve();
+    }
+    fn release(&self) {
+        release();
+    }
+    fn run(&self, scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
+        run(scene, options)
+    }
+    fn resume(&self, path: &Path, options: &RunOptions) -> Result<RunReport, RunError> {
+        resume(path, options)
     }
 }
 
@@ -254,7 +277,7 @@ impl<const D: usize> Part<D> {
 
     fn step(&mut self, dt: f64) -> Result<(), MeshError> {
         self.euler.step_in(&mut self.state, dt, &mut self.halo)?;
-        self.flux_passes += crate::mesh_run::flux_passes(self.euler.scheme());
+        self.flux_passes += hydrokit::mesh_run::flux_passes(self.euler.scheme());
         self.t += dt;
         Ok(())
     }
@@ -264,7 +287,7 @@ impl<const D: usize> Part<D> {
     fn message<T>(&self, r: &Result<T, MeshError>) -> Vec<u8> {
         match r {
             Err(MeshError::Remote { .. }) | Ok(_) => Vec::new(),
-            Err(e) => crate::mesh_run::mesh_error(
+            Err(e) => hydrokit::mesh_run::mesh_error(
                 self.euler.steps(),
                 self.t,
                 e.clone(),
@@ -365,7 +388,7 @@ impl<const D: usize> Leader<D> {
         let msg = self.part.message(&own);
         let first = first_error(msg, self.ranks);
         match (own, first) {
-            (Err(e), Some((0, _))) | (Err(e), None) => Err(crate::mesh_run::mesh_error(
+            (Err(e), Some((0, _))) | (Err(e), None) => Err(hydrokit::mesh_run::mesh_error(
                 self.part.euler.steps(),
                 self.part.t,
                 e,
@@ -662,14 +685,14 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
 
 /// Runs `scene` on all ranks from rank 0.
 pub fn run(scene: &Scene, options: &RunOptions) -> Result<RunReport, RunError> {
-    let report = crate::run::run_with(scene, options, &build);
+    let report = hydrokit::run::run_with(scene, options, &build);
     print_traffic(scene.dimension, options);
     report
 }
 
 /// Resumes a checkpoint on all ranks from rank 0.
 pub fn resume(path: &Path, options: &RunOptions) -> Result<RunReport, RunError> {
-    let report = crate::run::resume_with(path, options, &build);
+    let report = hydrokit::run::resume_with(path, options, &build);
     let dimension = report.as_ref().map_or(0, |r| r.summary.dimension);
     print_traffic(dimension, options);
     report

@@ -1,4 +1,4 @@
-//! SWIFT/GADGET-style HDF5 snapshots (feature `hdf5`).
+//! SWIFT/GADGET-style HDF5 snapshots and Athena++ `.athdf` meshes.
 //!
 //! The layout is the one swiftsimio, yt (GADGET/SWIFT frontends) and
 //! sarracen read: a `/Header` group of attributes and a `/PartType0` group
@@ -12,7 +12,7 @@ use std::path::Path;
 use ::hdf5::types::FixedAscii;
 use ::hdf5::{File, Group, H5Type};
 
-use super::{ensure_dir, temporary_path, OutputError, Table};
+use hydrokit::output::{ensure_dir, temporary_path, write_atomic, OutputError, Table};
 
 /// The header of an HDF5 snapshot.
 #[derive(Debug, Clone, PartialEq)]
@@ -258,7 +258,7 @@ fn library_error(path: &Path, action: &str) -> impl FnOnce(::hdf5::Error) -> Out
     move |source| OutputError::Hdf5 {
         action,
         path,
-        source,
+        source: Box::new(source),
     }
 }
 
@@ -600,7 +600,7 @@ pub fn write_mesh_athdf(
     let xdmf = xdmf_text(&name, time, n, &vars);
     let mut xdmf_path = path.as_os_str().to_owned();
     xdmf_path.push(".xdmf");
-    super::write_atomic(Path::new(&xdmf_path), |w| w.write_all(xdmf.as_bytes()))
+    write_atomic(Path::new(&xdmf_path), |w| w.write_all(xdmf.as_bytes()))
 }
 
 /// The XDMF (version 2) description of one `.athdf` file, as Athena++
