@@ -1,7 +1,8 @@
 //! Files a run leaves behind: snapshots in each of a scene's
-//! `output.formats` ([`write_snapshot`]: CSV, VTK XML and, behind the `hdf5`
-//! feature, SPH in the SWIFT/GADGET HDF5 layout and meshes in Athena++'s
-//! `.athdf` layout with XDMF), the JSON summary and SVG plots.
+//! `output.formats` ([`write_snapshot`]: CSV, VTK XML and, with the HDF5
+//! formats installed ([`crate::formats`], `hydrokit-cli`'s `hdf5` feature),
+//! SPH in the SWIFT/GADGET HDF5 layout and meshes in Athena++'s `.athdf`
+//! layout with XDMF), the JSON summary and SVG plots.
 //!
 //! The layouts follow DESIGN.md, "Interfaces outside the crates":
 //!
