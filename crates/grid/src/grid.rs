@@ -270,15 +270,82 @@ pub(crate) const fn max_bits(d: usize) -> u32 {
     }
 }
 
-impl<const D: usize> NeighbourGrid<D> {
-    /// Bins `positions` with search radii `radii` (and a Verlet `skin` ≥ 0
-    /// added to every radius) into the grid.
+/// The finest level, at most `cap`, whose cells of a grid of `extent` are
+/// at least κ·reach wide on every axis.
+fn level_for<const D: usize>(extent: &[f64; D], reach: f64, cap: u32) -> u32 {
+    let e_min = extent.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut level = 0;
+    let mut w = e_min;
+    while level < cap && 0.5 * w >= KAPPA * reach {
+        w *= 0.5;
+        level += 1;
+    }
+    level
+}
+
+/// What a grid's layout depends on, taken from one set of particles
+/// ([`GridSummary::of`]). Summaries merge exactly ([`GridSummary::merge`]:
+/// a sum and minima and maxima), so ranks that each summarise their own
+/// particles and merge the summaries (an MPI all-reduce) all get the
+/// summary, and from it the [`GridLayout`], of every rank's particles
+/// together: the layout [`NeighbourGrid::build`] gives the whole set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridSummary<const D: usize> {
+    /// The number of particles.
+    pub count: u64,
+    /// The smallest positive reach (radius plus skin); ∞ if none.
+    pub reach_min: f64,
+    /// The largest reach; 0 if none.
+    pub reach_max: f64,
+    /// The smallest coordinate per axis; ∞ if no particles.
+    pub lo: [f64; D],
+    /// The largest coordinate per axis; −∞ if no particles.
+    pub hi: [f64; D],
+}
+
+/// Where a grid's cells lie and how fine they go: the origin and extent of
+/// its root cell and its finest and dense-table levels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GridLayout<const D: usize> {
+    origin: [f64; D],
+    extent: [f64; D],
+    level_max: u32,
+    level_dense: u32,
+}
+
+impl<const D: usize> GridLayout<D> {
+    /// The root cell's lower corner.
+    pub fn origin(&self) -> [f64; D] {
+        self.origin
+    }
+    /// The root cell's extent per axis.
+    pub fn extent(&self) -> [f64; D] {
+        self.extent
+    }
+    /// The levels: (finest, dense-table level).
+    pub fn levels(&self) -> (u32, u32) {
+        (self.level_max, self.level_dense)
+    }
+}
+
+impl<const D: usize> GridSummary<D> {
+    /// The summary of no particles (the identity of [`GridSummary::merge`]).
+    pub fn empty() -> Self {
+        GridSummary {
+            count: 0,
+            reach_min: f64::INFINITY,
+            reach_max: 0.0,
+            lo: [f64::INFINITY; D],
+            hi: [f64::NEG_INFINITY; D],
+        }
+    }
+
+    /// Checks `positions` and `radii` as [`NeighbourGrid::build`] does and
+    /// summarises them.
     ///
-    /// Errors name the particle and the coordinate: a NaN or infinite
-    /// coordinate, a coordinate outside a periodic axis (positions are never
-    /// wrapped silently: see [`SimBox::wrap`]), a negative or NaN radius, or
-    /// a radius plus skin not below half a periodic box length.
-    pub fn build(
+    /// # Errors
+    /// As [`NeighbourGrid::build`].
+    pub fn of(
         simbox: &SimBox<D>,
         positions: &[SVector<f64, D>],
         radii: &[f64],
@@ -326,8 +393,41 @@ impl<const D: usize> NeighbourGrid<D> {
                 }
             }
         }
+        let mut lo = [f64::INFINITY; D];
+        let mut hi = [f64::NEG_INFINITY; D];
+        for x in positions {
+            for a in 0..D {
+                lo[a] = lo[a].min(x[a]);
+                hi[a] = hi[a].max(x[a]);
+            }
+        }
+        Ok(GridSummary {
+            count: n as u64,
+            reach_min: r_min,
+            reach_max: r_max,
+            lo,
+            hi,
+        })
+    }
 
-        // The grid's extent: the periodic box, or the particles' span.
+    /// The summary of both sets together.
+    pub fn merge(&self, other: &Self) -> Self {
+        GridSummary {
+            count: self.count + other.count,
+            reach_min: self.reach_min.min(other.reach_min),
+            reach_max: self.reach_max.max(other.reach_max),
+            lo: std::array::from_fn(|a| self.lo[a].min(other.lo[a])),
+            hi: std::array::from_fn(|a| self.hi[a].max(other.hi[a])),
+        }
+    }
+
+    /// The layout [`NeighbourGrid::build`] gives the summarised particles:
+    /// the periodic box or the particles' span, a dense table as fine as
+    /// its memory budget allows, and keys finer only where small radii need
+    /// them.
+    pub fn layout(&self, simbox: &SimBox<D>) -> GridLayout<D> {
+        let n = self.count as usize;
+        let r_max = self.reach_max;
         let mut origin = [0.0; D];
         let mut extent = [0.0; D];
         for a in 0..D {
@@ -337,13 +437,8 @@ impl<const D: usize> NeighbourGrid<D> {
                     extent[a] = hi - lo;
                 }
                 crate::Axis::Open => {
-                    let (lo, hi) = positions
-                        .iter()
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                            (lo.min(x[a]), hi.max(x[a]))
-                        });
-                    let span = hi - lo;
-                    origin[a] = if n == 0 { 0.0 } else { lo };
+                    let span = self.hi[a] - self.lo[a];
+                    origin[a] = if n == 0 { 0.0 } else { self.lo[a] };
                     // Pad so that the largest coordinate falls inside the
                     // last cell; a zero span gets one reach.
                     extent[a] = if span > 0.0 {
@@ -356,30 +451,14 @@ impl<const D: usize> NeighbourGrid<D> {
                 }
             }
         }
-
-        let mut grid = NeighbourGrid {
-            simbox: *simbox,
-            n,
-            period: std::array::from_fn(|a| simbox.period(a).unwrap_or(0.0)),
-            origin,
-            extent,
-            skin,
-            level_max: max_bits(D),
-            level_dense: 0,
-            order: Vec::new(),
-            sub: Vec::new(),
-            offsets: Vec::new(),
-            reach_max: Vec::new(),
-            identity: false,
-        };
         let dense_cells = (n / DENSE_FILL).max(1);
         let mut level_dense = 0;
         while level_dense < max_bits(D) && (1usize << (D as u32 * (level_dense + 1))) <= dense_cells
         {
             level_dense += 1;
         }
-        let wanted = if r_min.is_finite() {
-            grid.level_for(r_min)
+        let wanted = if self.reach_min.is_finite() {
+            level_for(&extent, self.reach_min, max_bits(D))
         } else {
             0
         };
@@ -387,10 +466,99 @@ impl<const D: usize> NeighbourGrid<D> {
         // (queries prune the children of their stencil cells with it); keys
         // go finer only where small radii need it, and the sub-keys below
         // the dense level must fit in 31 bits.
-        grid.level_max = wanted.max(level_dense).min(level_dense + 31 / D as u32);
-        grid.level_dense = level_dense;
+        GridLayout {
+            origin,
+            extent,
+            level_max: wanted.max(level_dense).min(level_dense + 31 / D as u32),
+            level_dense,
+        }
+    }
+}
+
+impl<const D: usize> NeighbourGrid<D> {
+    /// Bins `positions` with search radii `radii` (and a Verlet `skin` ≥ 0
+    /// added to every radius) into the grid.
+    ///
+    /// Errors name the particle and the coordinate: a NaN or infinite
+    /// coordinate, a coordinate outside a periodic axis (positions are never
+    /// wrapped silently: see [`SimBox::wrap`]), a negative or NaN radius, or
+    /// a radius plus skin not below half a periodic box length.
+    pub fn build(
+        simbox: &SimBox<D>,
+        positions: &[SVector<f64, D>],
+        radii: &[f64],
+        skin: f64,
+    ) -> Result<Self, GridError> {
+        let summary = GridSummary::of(simbox, positions, radii, skin)?;
+        Ok(Self::bin_in(
+            &summary.layout(simbox),
+            simbox,
+            positions,
+            radii,
+            skin,
+        ))
+    }
+
+    /// [`NeighbourGrid::build`] in a given layout: the layout of a larger
+    /// set of particles these are part of (one rank's particles and its
+    /// halo, in the layout of every rank's together: [`GridSummary`]).
+    /// With the particles in the larger set's relative order, each keeps
+    /// its cell and its place in the cell, so a pair-once sweep over
+    /// [`NeighbourGrid::pruned`] with the larger set's
+    /// [`Pruned::pair_extent`] meets a particle's neighbours in the same
+    /// order as the larger set's sweep does.
+    ///
+    /// A particle outside the layout's extent on an open axis is binned in
+    /// the edge cell, as one that moved after a build (queries stay exact).
+    ///
+    /// # Errors
+    /// As [`NeighbourGrid::build`].
+    pub fn build_in(
+        layout: &GridLayout<D>,
+        simbox: &SimBox<D>,
+        positions: &[SVector<f64, D>],
+        radii: &[f64],
+        skin: f64,
+    ) -> Result<Self, GridError> {
+        GridSummary::of(simbox, positions, radii, skin)?;
+        Ok(Self::bin_in(layout, simbox, positions, radii, skin))
+    }
+
+    /// The layout this grid was built in.
+    pub fn layout(&self) -> GridLayout<D> {
+        GridLayout {
+            origin: self.origin,
+            extent: self.extent,
+            level_max: self.level_max,
+            level_dense: self.level_dense,
+        }
+    }
+
+    /// The grid of checked input in `layout`.
+    fn bin_in(
+        layout: &GridLayout<D>,
+        simbox: &SimBox<D>,
+        positions: &[SVector<f64, D>],
+        radii: &[f64],
+        skin: f64,
+    ) -> Self {
+        let mut grid = NeighbourGrid {
+            simbox: *simbox,
+            n: positions.len(),
+            period: std::array::from_fn(|a| simbox.period(a).unwrap_or(0.0)),
+            origin: layout.origin,
+            extent: layout.extent,
+            skin,
+            level_max: layout.level_max,
+            level_dense: layout.level_dense,
+            order: Vec::new(),
+            sub: Vec::new(),
+            offsets: Vec::new(),
+            reach_max: Vec::new(),
+            identity: false,
+        };
         grid.bin(positions, radii);
-        Ok(grid)
+        grid
     }
 
     /// Counting sort into the dense cells, then Morton order inside them.
@@ -537,14 +705,7 @@ impl<const D: usize> NeighbourGrid<D> {
     /// axis (never finer than the keys resolve).
     #[inline]
     fn level_for(&self, reach: f64) -> u32 {
-        let e_min = self.extent.iter().copied().fold(f64::INFINITY, f64::min);
-        let mut level = 0;
-        let mut w = e_min;
-        while level < self.level_max && 0.5 * w >= KAPPA * reach {
-            w *= 0.5;
-            level += 1;
-        }
-        level
+        level_for(&self.extent, reach, self.level_max)
     }
 
     /// The cells that a ball of radius `reach` around `x` can touch at
@@ -2015,6 +2176,26 @@ impl<const D: usize> Pruned<'_, D> {
         });
         // Every spawned job has ended when the scope returns.
         schedule.total.into_inner()
+    }
+
+    /// What sets the pair-once sweep's schedule: (R, σ), the largest radius
+    /// (rounded up to f32) and how far particles have left their dense
+    /// cells since the build. Both are maxima over particles, so the
+    /// maxima over ranks of their views (of their particles and halos, in
+    /// one [`GridLayout`]) are the values of the view of every particle.
+    pub fn pair_extent(&self) -> (f64, f64) {
+        (self.bounds.r_top, self.bounds.spill)
+    }
+
+    /// This view with its pair extent raised to (`radius`, `spill`) where
+    /// they exceed its own (see [`Pruned::pair_extent`]): given the maxima
+    /// over all ranks, every rank's sweep gets the blocks and phases of the
+    /// whole set's, and each particle meets its neighbours in the same
+    /// order. Larger values only coarsen the schedule; pairs stay exact.
+    pub fn with_pair_extent(mut self, radius: f64, spill: f64) -> Self {
+        self.bounds.r_top = self.bounds.r_top.max(radius);
+        self.bounds.spill = self.bounds.spill.max(spill);
+        self
     }
 
     /// The width w = R + 2σ that no pair spans in dense cells: R the largest

@@ -44,7 +44,10 @@ mod skin;
 
 pub use domain::{merge_histograms, Domains, HaloMap, KeySpace};
 pub use error::GridError;
-pub use grid::{permuted, CellPairs, NeighbourGrid, PairChunk, PairSweep, Pruned, PAIR_CHUNK};
+pub use grid::{
+    permuted, CellPairs, GridLayout, GridSummary, NeighbourGrid, PairChunk, PairSweep, Pruned,
+    PAIR_CHUNK,
+};
 pub use simbox::{Axis, SimBox};
 pub use skin::{max_displacement, GridBuild, GridCache, GridCacheState, Skin};
 
