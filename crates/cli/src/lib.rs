@@ -31,10 +31,9 @@ pub fn main() -> ExitCode {
     #[cfg(feature = "hdf5")]
     hdf5::install();
     #[cfg(feature = "mpi")]
-    {
-        let mpi = distributed::Mpi::init();
-        hydrokit::cli::main_with(mpi.as_ref().map(|m| m as &dyn hydrokit::cli::Distribution))
-    }
+    let start =
+        || distributed::Mpi::init().map(|m| Box::new(m) as Box<dyn hydrokit::cli::Distribution>);
     #[cfg(not(feature = "mpi"))]
-    hydrokit::cli::main_with(None)
+    let start = || None;
+    hydrokit::cli::main_with(&start)
 }

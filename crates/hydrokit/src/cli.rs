@@ -112,14 +112,18 @@ pub trait Distribution {
 /// (errors on stderr) and returns the exit status: 0, 1 on an error, 130
 /// after an interrupt.
 pub fn main() -> ExitCode {
-    main_with(None)
+    main_with(&|| None)
 }
 
-/// [`main`] with runs spread by `distribution` when it has more than one
-/// rank: the serving ranks serve and return, rank 0 runs the command.
-pub fn main_with(distribution: Option<&dyn Distribution>) -> ExitCode {
+/// [`main`] with runs spread by the distribution `start` returns (called
+/// once the arguments parse, so `--help` or a usage error ends the process
+/// before any MPI start-up; the distribution lives until the command's
+/// output is printed) when it has more than one rank: the serving ranks
+/// serve and return, rank 0 runs the command.
+pub fn main_with(start: &dyn Fn() -> Option<Box<dyn Distribution>>) -> ExitCode {
     let cli = Cli::parse();
-    let distribution = distribution.filter(|d| d.ranks() > 1);
+    let started = start();
+    let distribution = started.as_deref().filter(|d| d.ranks() > 1);
     let served = matches!(cli.command, Command::Run { .. } | Command::Resume { .. });
     if let Some(d) = distribution {
         if d.serves() {

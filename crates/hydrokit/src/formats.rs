@@ -69,4 +69,4 @@ pub fn hdf5() -> Option<&'static dyn Hdf5Formats> {
 }
 
 /// How to get HDF5, for the errors of a process without it.
-pub const NO_HDF5: &str = "HDF5 needs the hydrokit command built with the `hdf5` feature (system HDF5 library; `cargo run --release -p hydrokit-cli --features hdf5 -- run ...`)";
+pub const NO_HDF5: &str = "HDF5 needs the hydrokit command built with the `hdf5` feature (system HDF5 library; `cargo run --release -p hydrokit-cli --features hdf5 -- run ...`), or, in a program that embeds hydrokit, `hydrokit_cli::hdf5::install()` called first";

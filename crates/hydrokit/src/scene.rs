@@ -558,7 +558,8 @@ pub enum Format {
     /// `snapshot_NNNN.csv`: one named column per field, full precision
     /// ([`crate::output::write_snapshot_csv`]); pandas, numpy, gnuplot.
     Csv,
-    /// HDF5 (feature `hdf5`, system HDF5 library): SPH as
+    /// HDF5 (`hydrokit-cli`'s `hdf5` feature, system HDF5 library; see
+    /// [`crate::formats`]): SPH as
     /// `snapshot_NNNN.hdf5` in the SWIFT layout (swiftsimio, yt's SWIFT
     /// frontend), the mesh as `snapshot_NNNN.athdf` in the Athena++ layout
     /// (yt's Athena++ frontend) with `snapshot_NNNN.athdf.xdmf` beside it

@@ -618,7 +618,8 @@ pub fn file_format(path: &Path, given: Option<InputFormat>) -> Result<InputForma
 pub enum InputFormat {
     /// Named columns, one row per particle or cell.
     Csv,
-    /// SWIFT/GADGET HDF5 (SPH) or Athena++ `.athdf` (mesh); feature `hdf5`.
+    /// SWIFT/GADGET HDF5 (SPH) or Athena++ `.athdf` (mesh); `hydrokit-cli`'s
+    /// `hdf5` feature (see [`crate::formats`]).
     Hdf5,
 }
 
@@ -661,5 +662,9 @@ pub fn read_mesh(
 }
 
 fn no_hdf5(path: &Path) -> InputError {
-    InputError::new(path, None, crate::formats::NO_HDF5)
+    InputError::new(
+        path,
+        None,
+        format!("cannot read it: {}", crate::formats::NO_HDF5),
+    )
 }
