@@ -3,6 +3,9 @@
 //! from its own particles and the others' reach contain the true halo
 //! (checked against O(N²) brute force) in periodic and open boxes.
 
+mod common;
+use common::pick;
+
 use hydrokit_grid::{merge_histograms, Axis, Domains, HaloMap, KeySpace, SimBox};
 use nalgebra::SVector;
 use proptest::prelude::*;
@@ -14,13 +17,7 @@ fn cloud<const D: usize>(
     n: usize,
     cluster: bool,
 ) -> (Vec<SVector<f64, D>>, Vec<f64>, Vec<u64>) {
-    let mut s = seed | 1;
-    let mut next = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = common::uniform(seed);
     let mut x = Vec::with_capacity(n);
     let mut h = Vec::with_capacity(n);
     let mut w = Vec::with_capacity(n);
@@ -37,11 +34,6 @@ fn cloud<const D: usize>(
         w.push(1 + (100.0 * next()) as u64);
     }
     (x, h, w)
-}
-
-/// The values of the particles `which` (one rank's share).
-fn pick<T: Copy>(which: &[usize], values: &[T]) -> Vec<T> {
-    which.iter().map(|&i| values[i]).collect()
 }
 
 /// Splits the particles among the ranks of a cut, as each rank would hold

@@ -7,6 +7,9 @@
 //! adds pair terms in sweep order (the density and force passes) then
 //! gives its own particles the same bits on any number of ranks.
 
+mod common;
+use common::pick;
+
 use std::sync::Mutex;
 
 use hydrokit_grid::{
@@ -24,13 +27,7 @@ fn cloud<const D: usize>(
     n: usize,
     cluster: bool,
 ) -> (Vec<SVector<f64, D>>, Vec<f64>, Vec<SVector<f64, D>>) {
-    let mut s = seed | 1;
-    let mut next = || {
-        s ^= s << 13;
-        s ^= s >> 7;
-        s ^= s << 17;
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = common::uniform(seed);
     let mut x = Vec::with_capacity(n);
     let mut r = Vec::with_capacity(n);
     let mut moved = Vec::with_capacity(n);
@@ -52,11 +49,6 @@ fn cloud<const D: usize>(
         x.push(xi);
     }
     (x, r, moved)
-}
-
-/// The values of the particles `which`.
-fn pick<T: Copy>(which: &[usize], values: &[T]) -> Vec<T> {
-    which.iter().map(|&i| values[i]).collect()
 }
 
 /// Every particle's pair partners in the order a pair-once sweep meets
