@@ -297,9 +297,12 @@ pub struct GridSummary<const D: usize> {
     pub reach_min: f64,
     /// The largest reach; 0 if none.
     pub reach_max: f64,
-    /// The smallest coordinate per axis; ∞ if no particles.
+    /// The smallest coordinate per open axis (the grid spans the particles
+    /// there); ∞ on a periodic axis (the box is the span) or without
+    /// particles.
     pub lo: [f64; D],
-    /// The largest coordinate per axis; −∞ if no particles.
+    /// The largest coordinate per open axis; −∞ on a periodic axis or
+    /// without particles.
     pub hi: [f64; D],
 }
 
@@ -393,10 +396,12 @@ impl<const D: usize> GridSummary<D> {
                 }
             }
         }
+        // The span only where the layout uses it: a periodic box costs no
+        // pass over the positions.
         let mut lo = [f64::INFINITY; D];
         let mut hi = [f64::NEG_INFINITY; D];
-        for x in positions {
-            for a in 0..D {
+        for a in (0..D).filter(|&a| simbox.period(a).is_none()) {
+            for x in positions {
                 lo[a] = lo[a].min(x[a]);
                 hi[a] = hi[a].max(x[a]);
             }

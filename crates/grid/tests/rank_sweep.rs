@@ -116,10 +116,11 @@ fn check<const D: usize>(simbox: &SimBox<D>, seed: u64, n: usize, ranks: usize, 
             held[q].extend(list.iter().map(|&k| mine[k]));
         }
     }
-    // A rank keeps what it holds in global order (the order of the IDs).
+    // A rank keeps what it holds in global order (the order of the IDs);
+    // each particle reaches it once (from its one owner).
     for h in &mut held {
         h.sort_unstable();
-        h.dedup();
+        assert!(h.windows(2).all(|w| w[0] < w[1]), "a particle held twice");
     }
     // The layout: every rank summarises its own particles; the merge is
     // the whole set's summary, whatever the order of the ranks.
