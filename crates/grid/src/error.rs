@@ -120,6 +120,18 @@ pub enum GridError {
         /// The number of particles.
         len: usize,
     },
+    /// A distributed run's grid ([`crate::GridCache::build_in`]) asked for
+    /// positions or radii beyond its skin: the ranks must rebuild it
+    /// together.
+    #[error(
+        "the neighbour grid is {excess} beyond its build (skin {skin}): a rank's grid is rebuilt by every rank together"
+    )]
+    RebuildDue {
+        /// Largest displacement plus largest radius growth since the build.
+        excess: f64,
+        /// The skin.
+        skin: f64,
+    },
     /// An output slice of the wrong length for a parallel query.
     #[error("output slice has {got} entries, the grid {expected} particles")]
     OutputLength {

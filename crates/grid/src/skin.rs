@@ -103,6 +103,10 @@ pub struct GridCache<const D: usize> {
     simbox: Option<SimBox<D>>,
     positions: Vec<SVector<f64, D>>,
     radii: Vec<f64>,
+    /// The layout of every rank's particles when a distributed run built
+    /// the held grid ([`GridCache::build_in`]): the cache then never
+    /// rebuilds on its own.
+    pinned: Option<crate::GridLayout<D>>,
     builds: u64,
     reuses: u64,
 }
@@ -118,6 +122,7 @@ impl<const D: usize> GridCache<D> {
             simbox: None,
             positions: Vec::new(),
             radii: Vec::new(),
+            pinned: None,
             builds: 0,
             reuses: 0,
         })
@@ -157,6 +162,11 @@ impl<const D: usize> GridCache<D> {
     ) -> Result<&crate::NeighbourGrid<D>, GridError> {
         if self.reusable(simbox, positions, radii) {
             self.reuses += 1;
+        } else if self.pinned.is_some() {
+            return Err(GridError::RebuildDue {
+                excess: self.excess(simbox, positions, radii),
+                skin: self.skin,
+            });
         } else {
             self.grid = Some(crate::NeighbourGrid::build(
                 simbox, positions, radii, self.skin,
@@ -180,7 +190,7 @@ impl<const D: usize> GridCache<D> {
         positions: &mut [SVector<f64, D>],
         radii: &[f64],
     ) -> Result<&crate::NeighbourGrid<D>, GridError> {
-        if !self.reusable(simbox, positions, radii) {
+        if !self.reusable(simbox, positions, radii) && self.pinned.is_none() {
             for x in positions.iter_mut() {
                 simbox.wrap(x);
             }
@@ -190,31 +200,93 @@ impl<const D: usize> GridCache<D> {
     }
 
     fn reusable(&self, simbox: &SimBox<D>, positions: &[SVector<f64, D>], radii: &[f64]) -> bool {
+        // NaN compares false: rebuild (and let the build report it).
+        self.excess(simbox, positions, radii) <= self.skin
+    }
+
+    /// How much of the skin `positions` and `radii` use up: the largest
+    /// displacement since the held grid's build plus the largest growth of
+    /// a radius (∞ without a held grid, for another box or another number
+    /// of particles; NaN for a NaN input). The grid is reused while it is
+    /// at most the skin. Both terms are maxima, the same in any order: the
+    /// ranks of a distributed run take the maximum of theirs to decide
+    /// together whether to rebuild ([`GridCache::build_in`]).
+    pub fn excess(&self, simbox: &SimBox<D>, positions: &[SVector<f64, D>], radii: &[f64]) -> f64 {
         if self.grid.is_none()
             || self.simbox.as_ref() != Some(simbox)
             || self.positions.len() != positions.len()
             || self.radii.len() != radii.len()
         {
-            return false;
+            return f64::INFINITY;
         }
         // Plain distance, not the minimum image: a wrap is a jump.
         // Maxima: the same in any order, so reduced in parallel.
+        let nan_max = |a: f64, b: f64| {
+            if a.is_nan() || b.is_nan() {
+                f64::NAN
+            } else {
+                a.max(b)
+            }
+        };
         let moved = self
             .positions
             .par_iter()
             .zip(positions)
             .with_min_len(4096)
             .map(|(a, b)| (b - a).norm())
-            .reduce(|| 0.0, f64::max);
+            .reduce(|| 0.0, nan_max);
         let grown = self
             .radii
             .par_iter()
             .zip(radii)
             .with_min_len(4096)
             .map(|(a, b)| b - a)
-            .reduce(|| 0.0, f64::max);
-        // NaN compares false: rebuild (and let the build report it).
-        moved + grown <= self.skin
+            .reduce(|| 0.0, nan_max);
+        moved + grown
+    }
+
+    /// Builds the grid now, in `layout`, for one rank of a distributed run:
+    /// `positions` and `radii` are the rank's own particles and its halo,
+    /// in the relative order of every rank's particles together, and
+    /// `layout` is that whole set's (its [`crate::GridSummary`]s merged
+    /// over the ranks). The positions are wrapped into the periodic box
+    /// first, as [`GridCache::get_wrapping`] does at a rebuild. The ranks
+    /// rebuild together, when the maximum over ranks of
+    /// [`GridCache::excess`] passes the skin, so each rebuilds where the
+    /// one-process cache would and their grids keep its cells and order
+    /// ([`crate::NeighbourGrid::build_in`]).
+    ///
+    /// From then on the cache is pinned: [`GridCache::get`] and
+    /// [`GridCache::get_wrapping`] answer with this grid while it is within
+    /// its skin and, rather than build in a layout of their own, return
+    /// [`GridError::RebuildDue`] when it is not.
+    pub fn build_in(
+        &mut self,
+        layout: &crate::GridLayout<D>,
+        simbox: &SimBox<D>,
+        positions: &mut [SVector<f64, D>],
+        radii: &[f64],
+    ) -> Result<&crate::NeighbourGrid<D>, GridError> {
+        for x in positions.iter_mut() {
+            simbox.wrap(x);
+        }
+        self.grid = None;
+        let grid = crate::NeighbourGrid::build_in(layout, simbox, positions, radii, self.skin)?;
+        self.grid = Some(grid);
+        self.simbox = Some(*simbox);
+        self.positions.clear();
+        self.positions.extend_from_slice(positions);
+        self.radii.clear();
+        self.radii.extend_from_slice(radii);
+        self.pinned = Some(*layout);
+        self.builds += 1;
+        Ok(self.grid.as_ref().expect("built above"))
+    }
+
+    /// The layout a distributed run's ranks built the held grid in
+    /// ([`GridCache::build_in`]); `None` for a cache that builds its own.
+    pub fn pinned_layout(&self) -> Option<crate::GridLayout<D>> {
+        self.pinned
     }
 
     /// Grids built so far.

@@ -2,7 +2,8 @@
 //! the same pass.
 
 use crate::forces::Sums;
-use crate::{Particles, SphError};
+use crate::ranks::failed_before_sweep;
+use crate::{Held, Particles, SphError};
 use hydrokit_grid::{GridCache, Pruned, SimBox, PAIR_CHUNK};
 use hydrokit_kernel::{select, Kernel};
 use nalgebra::SVector;
@@ -203,7 +204,7 @@ pub fn compute_density_cached<K: Kernel<D>, const D: usize>(
     config: &DensityConfig,
     cache: &mut GridCache<D>,
 ) -> Result<DensityReport, SphError> {
-    crate::error::on_pool(|| density_core(kernel, simbox, particles, config, cache, None))
+    crate::error::on_pool(|| density_core(kernel, simbox, particles, config, cache, None, None))
 }
 
 /// [`compute_density_cached`] for the `active` particles only (block
@@ -224,7 +225,78 @@ pub fn compute_density_active<K: Kernel<D>, const D: usize>(
     active: &[usize],
 ) -> Result<DensityReport, SphError> {
     crate::error::check_active(active, particles.len())?;
-    crate::error::on_pool(|| density_core(kernel, simbox, particles, config, cache, Some(active)))
+    crate::error::on_pool(|| {
+        density_core(kernel, simbox, particles, config, cache, Some(active), None)
+    })
+}
+
+/// [`compute_density_cached`] (`active` = `None`) or
+/// [`compute_density_active`] on one rank of a distributed run
+/// (see [`Held`](crate::Held)): `particles` are the rank's own and
+/// its halo copies, in the relative order of every rank's particles, and
+/// `cache` holds their grid built in the whole set's layout
+/// ([`GridCache::build_in`]). The own particles (and, with `active`, the
+/// own ones it lists) get the values the one-process pass gives them, bit
+/// for bit; halo particles keep theirs. The pair-once sweep of
+/// [`DensityConfig::first_pass`] runs only when `active` is `None`, as on
+/// every rank then, and agrees its pair extent through `held.ranks`. The
+/// report counts own particles only (its sums over ranks are the
+/// one-process report's).
+///
+/// # Errors
+/// As [`compute_density_cached`]; [`SphError::HaloTooNarrow`] when an own
+/// particle's search would reach beyond `held.covered`; a grid due for a
+/// rebuild is [`hydrokit_grid::GridError::RebuildDue`]; another rank's
+/// failure in the sweep is [`SphError::Ranks`].
+pub fn compute_density_held<K: Kernel<D>, const D: usize>(
+    kernel: &K,
+    simbox: &SimBox<D>,
+    particles: &mut Particles<D>,
+    config: &DensityConfig,
+    cache: &mut GridCache<D>,
+    active: Option<&[usize]>,
+    held: &mut Held<'_>,
+) -> Result<DensityReport, SphError> {
+    if let Some(a) = active {
+        crate::error::check_active(a, particles.len())?;
+    }
+    crate::error::on_pool(|| {
+        density_core(kernel, simbox, particles, config, cache, active, Some(held))
+    })
+}
+
+/// The search radius cap of the density pass on a grid with `skin`, with
+/// the periodic axis and half-length that set it: the grid widens every
+/// query by its skin, and a query may not reach half a periodic box.
+fn search_cap<const D: usize>(simbox: &SimBox<D>, skin: f64) -> (f64, usize, f64) {
+    // The periodic axis with the shortest period limits the support.
+    let (tight_axis, half_box) = (0..D)
+        .filter_map(|a| simbox.period(a).map(|l| (a, 0.5 * l)))
+        .fold(
+            (0, f64::INFINITY),
+            |best, c| if c.1 < best.1 { c } else { best },
+        );
+    let cap = (half_box - skin).max(0.0) * (1.0 - 1e-9);
+    (cap, tight_axis, half_box)
+}
+
+/// The radii the density pass gives its neighbour grid for smoothing
+/// lengths `h` on a grid with `skin`: the support at h with room for h to
+/// grow by a few per cent, capped below half the shortest periodic box.
+/// A distributed run's ranks summarise and test their grids with these
+/// ([`hydrokit_grid::GridSummary::of`], [`GridCache::excess`]) before the
+/// pass, so they rebuild where the one-process pass would.
+pub fn density_search_radii<K: Kernel<D>, const D: usize>(
+    _kernel: &K,
+    simbox: &SimBox<D>,
+    h: &[f64],
+    skin: f64,
+) -> Vec<f64> {
+    let cap = search_cap(simbox, skin).0;
+    h.par_iter()
+        .with_min_len(4096)
+        .map(|&h| (K::SUPPORT * h * SEARCH_MARGIN).min(cap))
+        .collect()
 }
 
 /// The shared pass: every particle when `active` is `None`; callers run it
@@ -236,53 +308,77 @@ fn density_core<K: Kernel<D>, const D: usize>(
     config: &DensityConfig,
     cache: &mut GridCache<D>,
     active: Option<&[usize]>,
+    mut held: Option<&mut Held<'_>>,
 ) -> Result<DensityReport, SphError> {
-    config.validate()?;
-    particles.validate()?;
     let n = particles.len();
-    // The periodic axis with the shortest period limits the support.
-    let (tight_axis, half_box) = (0..D)
-        .filter_map(|a| simbox.period(a).map(|l| (a, 0.5 * l)))
-        .fold(
-            (0, f64::INFINITY),
-            |best, c| if c.1 < best.1 { c } else { best },
-        );
-    // The grid widens every query by its skin, and a query may not reach
-    // half a periodic box: the cap leaves room for the skin.
-    let skin = cache.skin();
-    let cap = (half_box - skin).max(0.0) * (1.0 - 1e-9);
-    let search: Vec<f64> = particles
-        .h
-        .par_iter()
-        .with_min_len(4096)
-        .map(|&h| (K::SUPPORT * h * SEARCH_MARGIN).min(cap))
-        .collect();
-    let grid = cache.get_wrapping(simbox, &mut particles.x, &search)?;
-    let p = &*particles;
     let every = crate::error::every_particle(active, n);
+    // The pair-once sweep: on ranks only for every particle, as every rank
+    // then takes it (its one reduction must be made by all).
+    let sweep = match (&held, active) {
+        (Some(_), a) => a.is_none() && config.first_pass,
+        (None, Some(_)) if !every => false,
+        (None, _) => config.first_pass,
+    };
+    let checked = config
+        .validate()
+        .and_then(|()| particles.validate())
+        .and_then(|()| held.as_ref().map_or(Ok(()), |h| h.check(n)));
+    if let Err(e) = checked {
+        return Err(failed_before_sweep(&mut held, sweep, e));
+    }
+    let skin = cache.skin();
+    let (cap, tight_axis, half_box) = search_cap(simbox, skin);
+    let search = density_search_radii(kernel, simbox, &particles.h, skin);
+    // On a rank: the first search of every own particle within its halo.
+    if let Some(h) = &held {
+        if let Some(i) = (0..n).find(|&i| h.check_radius(i, search[i]).is_err()) {
+            let e = h.check_radius(i, search[i]).expect_err("found above");
+            return Err(failed_before_sweep(&mut held, sweep, e));
+        }
+    }
+    let grid = match cache.get_wrapping(simbox, &mut particles.x, &search) {
+        Ok(grid) => grid,
+        Err(e) => return Err(failed_before_sweep(&mut held, sweep, e.into())),
+    };
+    let p = &*particles;
+    // The rank's own particles (every particle in one process).
+    let halo: Option<&[bool]> = held.as_ref().map(|h| h.halo);
+    let owns = |i: usize| halo.is_none_or(|h| !h[i]);
+    let owned = halo.map_or(n, |h| h.iter().filter(|&&x| !x).count());
     // Every particle: one pair-once pass at the current h, and the
     // particles it leaves unconverged iterate on their own below; a subset
     // iterates on its own from the start (and so does every particle when
     // the last pass showed the sweep to be wasted).
-    let (first, own): (Option<Sums>, Vec<usize>) = match active {
-        Some(active) if !every => (None, active.to_vec()),
-        _ if !config.first_pass => (None, (0..n).collect()),
-        _ => {
-            let support: Vec<f64> =
-                p.h.par_iter()
-                    .with_min_len(4096)
-                    .map(|&h| K::SUPPORT * h)
-                    .collect();
-            let sums = first_pass(kernel, &grid.pruned(&p.x, &support)?, p);
-            let own = (0..n)
-                .into_par_iter()
+    let (first, own): (Option<Sums>, Vec<usize>) = if sweep {
+        let support: Vec<f64> =
+            p.h.par_iter()
                 .with_min_len(4096)
-                .filter(|&i| !confirmed::<D>(p.h[i], p.m[i], config, &sums, i))
+                .map(|&h| K::SUPPORT * h)
                 .collect();
-            (Some(sums), own)
+        let view = grid.pruned(&p.x, &support).map_err(SphError::from);
+        let view = match held.as_mut() {
+            Some(h) => {
+                let local = view.as_ref().map(|v| v.pair_extent()).map_err(Clone::clone);
+                let (r, s) = h.agree_extent(local)?;
+                view?.with_pair_extent(r, s)
+            }
+            None => view?,
+        };
+        let sums = first_pass(kernel, &view, p);
+        let own = (0..n)
+            .into_par_iter()
+            .with_min_len(4096)
+            .filter(|&i| owns(i) && !confirmed::<D>(p.h[i], p.m[i], config, &sums, i))
+            .collect();
+        (Some(sums), own)
+    } else {
+        match active {
+            Some(active) => (None, active.iter().copied().filter(|&i| owns(i)).collect()),
+            None => (None, (0..n).filter(|&i| owns(i)).collect()),
         }
     };
     let view = grid.pruned(&p.x, &search)?;
+    let held_covered: Option<&[f64]> = held.as_ref().map(|h| h.covered);
     let solved: Vec<Result<Solved, SphError>> = own
         .par_iter()
         .with_min_len(64)
@@ -294,6 +390,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
                 &search,
                 config,
                 (cap, tight_axis, half_box, skin),
+                held_covered.map(|c| c[i]),
                 i,
                 buf,
             )
@@ -320,7 +417,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
         });
     let mut count = solved.len();
     if let Some(sums) = &first {
-        let done = n - own.len();
+        let done = owned - own.len();
         if done > 0 {
             max_iterations = max_iterations.max(1);
         }
@@ -330,7 +427,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
         neighbours += (0..n)
             .into_par_iter()
             .with_min_len(4096)
-            .filter(|&i| own.binary_search(&i).is_err())
+            .filter(|&i| owns(i) && own.binary_search(&i).is_err())
             .map(|i| sums.get(i, COUNT) as usize)
             .sum::<usize>();
     }
@@ -350,7 +447,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
             (*h, *rho, *f, *div, *curl) = (s.h, s.rho, s.f, s.div_v, s.curl_v);
         };
     match &first {
-        None if every => {
+        None if every && halo.is_none() => {
             // Every particle, in order: written back in parallel.
             let p = particles;
             p.h.par_iter_mut()
@@ -383,6 +480,10 @@ fn density_core<K: Kernel<D>, const D: usize>(
                 .enumerate()
                 .with_min_len(4096)
                 .for_each(|(i, (((h, rho), f), (div, curl)))| {
+                    if !owns(i) {
+                        // A halo copy keeps its owner's values.
+                        return;
+                    }
                     let s = match own.binary_search(&i) {
                         Ok(k) => solved[k],
                         Err(_) => from_first::<D>(*h, sums, i),
@@ -586,6 +687,7 @@ fn solve_one<K: Kernel<D>, const D: usize>(
     search: &[f64],
     config: &DensityConfig,
     (cap, tight_axis, half_box, skin): (f64, usize, f64, f64),
+    covered: Option<f64>,
     i: usize,
     buf: &mut Vec<Candidate<D>>,
 ) -> Result<Solved, SphError> {
@@ -594,6 +696,16 @@ fn solve_one<K: Kernel<D>, const D: usize>(
     let eta_d = config.eta.powi(D as i32);
     let mut radius = search[i];
     let gather = |buf: &mut Vec<Candidate<D>>, radius: f64| -> Result<(), SphError> {
+        // On a rank, a search beyond the halo would miss neighbours.
+        if let Some(c) = covered {
+            if radius > c || radius.is_nan() {
+                return Err(SphError::HaloTooNarrow {
+                    particle: i,
+                    radius,
+                    covered: c,
+                });
+            }
+        }
         buf.clear();
         grid.gather_point(&p.x[i], radius, |j, dx, r| {
             buf.push(Candidate { j, dx: *dx, r })

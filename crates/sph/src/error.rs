@@ -70,6 +70,23 @@ pub enum SphError {
     /// The neighbour grid refused the input.
     #[error("neighbour grid: {0}")]
     Grid(#[from] GridError),
+    /// One rank of a distributed run would search an own particle's
+    /// neighbours beyond the halo it holds ([`crate::Held::covered`]).
+    #[error(
+        "particle {particle}: search radius {radius} reaches beyond the halo this rank holds ({covered}): widen the halo"
+    )]
+    HaloTooNarrow {
+        /// Index of the particle.
+        particle: usize,
+        /// The radius searched.
+        radius: f64,
+        /// The radius within which the rank holds every particle.
+        covered: f64,
+    },
+    /// The link between the ranks of a distributed run failed, or another
+    /// rank failed in the same pass (that rank reports its own error).
+    #[error("distributed run: {0}")]
+    Ranks(String),
 }
 
 impl SphError {
@@ -103,6 +120,15 @@ impl SphError {
                 iterations,
             },
             Self::Grid(g) => Self::Grid(g.renumbered(number)),
+            Self::HaloTooNarrow {
+                particle,
+                radius,
+                covered,
+            } => Self::HaloTooNarrow {
+                particle: number(particle),
+                radius,
+                covered,
+            },
             other => other,
         }
     }

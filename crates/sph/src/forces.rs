@@ -1,7 +1,8 @@
 //! The fused pair loop: pressure force with grad-h terms, the energy
 //! equation, and any extra pair term (artificial viscosity) in one pass.
 
-use crate::{Eos, Formulation, Particles, SphError};
+use crate::ranks::failed_before_sweep;
+use crate::{Eos, Formulation, Held, Particles, SphError};
 use hydrokit_grid::{GridCache, Pruned, SimBox, PAIR_CHUNK};
 use hydrokit_kernel::Kernel;
 use nalgebra::SVector;
@@ -217,7 +218,7 @@ pub fn compute_forces_cached<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     extra: &T,
     cache: &mut GridCache<D>,
 ) -> Result<ForceReport, SphError> {
-    crate::error::on_pool(|| forces_core(kernel, simbox, eos, particles, extra, cache, None))
+    crate::error::on_pool(|| forces_core(kernel, simbox, eos, particles, extra, cache, None, None))
 }
 
 /// [`compute_forces_cached`] for the `active` particles only (block
@@ -242,12 +243,69 @@ pub fn compute_forces_active<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
 ) -> Result<ForceReport, SphError> {
     crate::error::check_active(active, particles.len())?;
     crate::error::on_pool(|| {
-        forces_core(kernel, simbox, eos, particles, extra, cache, Some(active))
+        forces_core(
+            kernel,
+            simbox,
+            eos,
+            particles,
+            extra,
+            cache,
+            Some(active),
+            None,
+        )
+    })
+}
+
+/// [`compute_forces_cached`] (`active` = `None`) or
+/// [`compute_forces_active`] on one rank of a distributed run
+/// (see [`Held`](crate::Held)): `particles` are the rank's own and its
+/// halo copies (with their owners' h, ρ, f and thermal variable), in the
+/// relative order of every rank's particles, and `cache` holds their grid
+/// in the whole set's layout. The own particles (with `active`, the own
+/// ones it lists) get the one-process pass's dv/dt, dthermal/dt and v_sig,
+/// bit for bit; what the pass leaves in a halo copy's rates is not its
+/// owner's. The pair-once sweep (`active` = `None`) agrees its pair extent
+/// through `held.ranks`; `interactions` counts the own particles' side of
+/// each pair, so its sum over ranks is the one-process count. The
+/// pressure–energy formulation, whose P̄ needs a second exchange between
+/// its gather and its forces, is refused.
+///
+/// # Errors
+/// As [`compute_forces_cached`]; [`SphError::HaloTooNarrow`] when an own
+/// particle's support reaches beyond `held.covered`; a grid due for a
+/// rebuild is [`hydrokit_grid::GridError::RebuildDue`]; another rank's
+/// failure in the sweep is [`SphError::Ranks`].
+#[allow(clippy::too_many_arguments)]
+pub fn compute_forces_held<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
+    kernel: &K,
+    simbox: &SimBox<D>,
+    eos: &Eos,
+    particles: &mut Particles<D>,
+    extra: &T,
+    cache: &mut GridCache<D>,
+    active: Option<&[usize]>,
+    held: &mut Held<'_>,
+) -> Result<ForceReport, SphError> {
+    if let Some(a) = active {
+        crate::error::check_active(a, particles.len())?;
+    }
+    crate::error::on_pool(|| {
+        forces_core(
+            kernel,
+            simbox,
+            eos,
+            particles,
+            extra,
+            cache,
+            active,
+            Some(held),
+        )
     })
 }
 
 /// The shared pass: every particle when `active` is `None`; callers run it
 /// on a thread of the pool ([`crate::error::on_pool`]).
+#[allow(clippy::too_many_arguments)]
 fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     kernel: &K,
     simbox: &SimBox<D>,
@@ -256,25 +314,49 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     extra: &T,
     cache: &mut GridCache<D>,
     active: Option<&[usize]>,
+    mut held: Option<&mut Held<'_>>,
 ) -> Result<ForceReport, SphError> {
-    eos.validate()?;
-    particles.validate()?;
-    // Checked in order first, so the error names the first bad particle.
-    if let Some(i) = particles
-        .rho
-        .par_iter()
-        .with_min_len(4096)
-        .position_first(|rho| !(rho.is_finite() && *rho > 0.0))
-    {
-        return Err(SphError::InvalidField {
-            particle: i,
-            field: "rho",
-            value: particles.rho[i],
-            reason: "must be > 0: run compute_density first",
-        });
-    }
+    let n = particles.len();
+    let every = crate::error::every_particle(active, n);
+    // The pair-once sweep, whose one reduction every rank makes: on ranks
+    // for every particle (`active` = None).
+    let sweep = match &held {
+        Some(_) => active.is_none(),
+        None => every,
+    };
     let formulation = particles.formulation;
     let pressure_energy = formulation == Formulation::PressureEnergy;
+    let checked = eos.validate().and_then(|()| {
+        if held.is_some() && pressure_energy {
+            return Err(SphError::InvalidParameter {
+                name: "formulation",
+                value: f64::NAN,
+                reason: "pressure-energy is not distributed over ranks yet (its smoothed pressure needs a second halo exchange)",
+            });
+        }
+        particles.validate()?;
+        if let Some(h) = &held {
+            h.check(n)?;
+        }
+        // Checked in order first, so the error names the first bad particle.
+        if let Some(i) = particles
+            .rho
+            .par_iter()
+            .with_min_len(4096)
+            .position_first(|rho| !(rho.is_finite() && *rho > 0.0))
+        {
+            return Err(SphError::InvalidField {
+                particle: i,
+                field: "rho",
+                value: particles.rho[i],
+                reason: "must be > 0: run compute_density first",
+            });
+        }
+        Ok(())
+    });
+    if let Err(e) = checked {
+        return Err(failed_before_sweep(&mut held, sweep, e));
+    }
     // Parallel: in the entropy form P = A ρ^γ is a powf per particle. The
     // pressure–energy formulation sets P = P̄ below instead.
     if !pressure_energy {
@@ -308,10 +390,26 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         .with_min_len(4096)
         .map(|&h| K::SUPPORT * h)
         .collect();
-    let grid = cache.get_wrapping(simbox, &mut particles.x, &radii)?;
-    let grid = grid.pruned(&particles.x, &radii)?;
-    let n = particles.len();
-    let every = crate::error::every_particle(active, n);
+    // On a rank: every own particle's support within its halo.
+    if let Some(h) = &held {
+        if let Some(i) = (0..n).find(|&i| h.check_radius(i, radii[i]).is_err()) {
+            let e = h.check_radius(i, radii[i]).expect_err("found above");
+            return Err(failed_before_sweep(&mut held, sweep, e));
+        }
+    }
+    let grid = match cache.get_wrapping(simbox, &mut particles.x, &radii) {
+        Ok(grid) => grid.pruned(&particles.x, &radii).map_err(SphError::from),
+        Err(e) => Err(e.into()),
+    };
+    let grid = match held.as_mut() {
+        Some(h) if sweep => {
+            let local = grid.as_ref().map(|v| v.pair_extent()).map_err(Clone::clone);
+            let (r, s) = h.agree_extent(local)?;
+            grid?.with_pair_extent(r, s)
+        }
+        _ => grid?,
+    };
+    let halo: Option<&[bool]> = held.as_ref().map(|h| h.halo);
     if pressure_energy {
         let (pbar, dpbar_dh) = smoothed_pressure(kernel, &grid, particles, gamma);
         particles.p = pbar;
@@ -323,8 +421,14 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
             .for_each(|(c, (&pbar, &rho))| *c = eos.sound_speed(rho, pbar));
         let terms = PressureEnergyTerms::new::<D>(particles, gamma, &dpbar_dh);
         if every {
-            let (sums, interactions) =
-                pairs_once::<K, T, D, true, true>(kernel, &grid, particles, extra, Some(&terms));
+            let (sums, interactions) = pairs_once::<K, T, D, true, true>(
+                kernel,
+                &grid,
+                particles,
+                extra,
+                Some(&terms),
+                None,
+            );
             write_sums(particles, &sums);
             return Ok(ForceReport {
                 interactions,
@@ -335,11 +439,11 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
             pair_loop::<K, T, D, true, true>(kernel, &grid, particles, extra, active, Some(&terms));
         return Ok(write_rates(particles, rates, active, true));
     }
-    if every {
+    if sweep {
         let (sums, interactions) = if energy {
-            pairs_once::<K, T, D, true, false>(kernel, &grid, particles, extra, None)
+            pairs_once::<K, T, D, true, false>(kernel, &grid, particles, extra, None, halo)
         } else {
-            pairs_once::<K, T, D, false, false>(kernel, &grid, particles, extra, None)
+            pairs_once::<K, T, D, false, false>(kernel, &grid, particles, extra, None, halo)
         };
         write_sums(particles, &sums);
         return Ok(ForceReport {
@@ -347,6 +451,12 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
             energy_equation: energy,
         });
     }
+    // A rank's subset: its own listed particles; every own particle.
+    let owned: Option<Vec<usize>> = halo.map(|h| match active {
+        Some(a) => a.iter().copied().filter(|&i| !h[i]).collect(),
+        None => (0..n).filter(|&i| !h[i]).collect(),
+    });
+    let active = owned.as_deref().or(active);
     let rates: Vec<LoopOut<D>> = if energy {
         pair_loop::<K, T, D, true, false>(kernel, &grid, particles, extra, active, None)
     } else {
@@ -530,7 +640,8 @@ impl ChunkTerms {
 /// The force loop over each pair once, applied to both particles: the
 /// same sums as [`pair_loop`], each pair's terms added to i's running sum
 /// and to j's slots (dv/dt, then the thermal rate, then v_sig). Returns
-/// the sums and the interactions (2 per pair). `PE`: the pressure–energy
+/// the sums and the interactions (2 per pair; with `halo`, a rank's, the
+/// sides of its own particles only). `PE`: the pressure–energy
 /// weights of `pe` (with `ENERGY`) instead of f P/ρ².
 fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool, const PE: bool>(
     kernel: &K,
@@ -538,6 +649,7 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool, 
     p: &Particles<D>,
     extra: &T,
     pe: Option<&PressureEnergyTerms>,
+    halo: Option<&[bool]>,
 ) -> (Sums, u64) {
     let (th, vs) = (D, D + 1);
     let sums = Sums::new(p.len(), D + 2, |i, s| if s == vs { p.c[i] } else { 0.0 });
@@ -565,7 +677,14 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool, 
         let mut count = 0u64;
         cell.after_chunks(rank, |c| {
             let n = c.len();
-            count += n as u64;
+            // Each pair's two sides; a rank counts its own particles' only.
+            count += match halo {
+                None => 2 * n as u64,
+                Some(h) => {
+                    (!h[i] as u64) * n as u64
+                        + c.j().iter().filter(|&&j| !h[j as usize]).count() as u64
+                }
+            };
             for (h_j, &j) in t.h_j.iter_mut().zip(c.j()) {
                 *h_j = q.h[j as usize];
             }
@@ -636,7 +755,7 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool, 
         sums.max(i, vs, v_sig);
         count
     });
-    (sums, 2 * pairs)
+    (sums, pairs)
 }
 
 /// One particle's sums.

@@ -18,6 +18,11 @@
 //! [`compute_forces_active`] run the same passes for a subset of active
 //! particles; the others keep their values and serve as neighbours.
 //!
+//! For a distributed run, [`compute_density_held`] and
+//! [`compute_forces_held`] run the same passes on one rank's particles and
+//! halo ([`Held`]), agreeing the sweeps' schedule with the other ranks
+//! through [`Ranks`]: each rank's own particles get the one-process bits.
+//!
 //! Boundaries are periodic or open per axis (through `hydrokit-grid`);
 //! reflecting walls are not implemented yet.
 //!
@@ -51,15 +56,17 @@ mod forces;
 mod gather;
 mod glass;
 mod particles;
+mod ranks;
 
 pub use density::{
-    compute_density, compute_density_active, compute_density_cached, DensityConfig, DensityReport,
+    compute_density, compute_density_active, compute_density_cached, compute_density_held,
+    density_search_radii, DensityConfig, DensityReport,
 };
 pub use eos::{Eos, Formulation};
 pub use error::SphError;
 pub use forces::{
-    compute_forces, compute_forces_active, compute_forces_cached, ForceReport, Pair, PairRates,
-    PairTerm,
+    compute_forces, compute_forces_active, compute_forces_cached, compute_forces_held, ForceReport,
+    Pair, PairRates, PairTerm,
 };
 pub use gather::{gather_neighbours, NeighbourGather, NeighbourPair};
 pub use glass::{
@@ -67,6 +74,7 @@ pub use glass::{
     SplitMix, GLASS_TILE_MAX_PARTICLES, GLASS_TILE_MIN_SIDE,
 };
 pub use particles::Particles;
+pub use ranks::{Held, Ranks, SingleRank};
 
 /// The README's example, compiled and run as a doc test.
 #[doc = include_str!("../README.md")]
