@@ -50,6 +50,7 @@
 #![warn(missing_docs)]
 
 mod density;
+mod domain;
 mod eos;
 mod error;
 mod forces;
@@ -62,6 +63,7 @@ pub use density::{
     compute_density, compute_density_active, compute_density_cached, compute_density_held,
     density_search_radii, DensityConfig, DensityReport,
 };
+pub use domain::{max_over_ranks, sum_over_ranks, Domain, DomainConfig, Transport};
 pub use eos::{Eos, Formulation};
 pub use error::SphError;
 pub use forces::{

@@ -40,8 +40,8 @@ pub trait Ranks: Send {
 /// [`SphError::HaloTooNarrow`]: the ranks put their particles back as they
 /// were before the pass, widen the halo (binning the new halo particles
 /// from their positions and radii at the last build, so the grid keeps its
-/// cells and order) and run the pass again. The crate's `ranks` test is
-/// such a driver, on threads.
+/// cells and order) and run the pass again. [`crate::Domain`] does all of
+/// this over any [`crate::Transport`].
 pub struct Held<'a> {
     /// Per particle, whether it is a halo copy of another rank's particle
     /// (`false`: the rank's own).

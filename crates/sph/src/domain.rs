@@ -1,0 +1,735 @@
+//! The particles one rank of a distributed run holds, and the collective
+//! steps that keep them fit for the held passes ([`Domain`], [`Transport`]).
+
+use crate::{Held, Particles, Ranks, SphError};
+use hydrokit_grid::{
+    merge_histograms, Domains, GridCache, GridLayout, GridSummary, HaloMap, KeySpace, SimBox,
+};
+use nalgebra::SVector;
+
+/// Moves words between the ranks of a distributed run: MPI collectives in
+/// a real run, channels or shared memory between threads in a test. Every
+/// rank calls the methods in the same order. Words are `u64`, so an `f64`
+/// travels as its bits and arrives unchanged.
+pub trait Transport: Send {
+    /// This rank's number, 0..[`Transport::ranks`].
+    fn rank(&self) -> usize;
+    /// The number of ranks.
+    fn ranks(&self) -> usize;
+    /// Every rank's `mine`, in rank order (an all-gather with varying
+    /// lengths).
+    ///
+    /// # Errors
+    /// The transport's failure ([`SphError::Ranks`]).
+    fn all_gather(&mut self, mine: &[u64]) -> Result<Vec<Vec<u64>>, SphError>;
+    /// Sends `send[q]` to rank q and returns what every rank sent this
+    /// one, in rank order (an all-to-all with varying lengths).
+    ///
+    /// # Errors
+    /// The transport's failure ([`SphError::Ranks`]).
+    fn all_to_all(&mut self, send: Vec<Vec<u64>>) -> Result<Vec<Vec<u64>>, SphError>;
+}
+
+/// Element-wise maxima of `values` over the ranks (exact in any order).
+pub fn max_over_ranks(t: &mut dyn Transport, values: &mut [f64]) -> Result<(), SphError> {
+    let words: Vec<u64> = values.iter().map(|v| v.to_bits()).collect();
+    for other in t.all_gather(&words)? {
+        for (v, w) in values.iter_mut().zip(other) {
+            let w = f64::from_bits(w);
+            // NaN wins, so that every rank sees it.
+            *v = if v.is_nan() || w.is_nan() {
+                f64::NAN
+            } else {
+                v.max(w)
+            };
+        }
+    }
+    Ok(())
+}
+
+/// Element-wise sums of `values` over the ranks (integers: exact).
+pub fn sum_over_ranks(t: &mut dyn Transport, values: &mut [u64]) -> Result<(), SphError> {
+    let all = t.all_gather(values)?;
+    for (k, v) in values.iter_mut().enumerate() {
+        *v = all.iter().map(|o| o[k]).sum();
+    }
+    Ok(())
+}
+
+/// A [`Transport`] as the [`Ranks`] of the held passes.
+struct Link<'a>(&'a mut dyn Transport);
+
+impl Ranks for Link<'_> {
+    fn max(&mut self, values: &mut [f64], failed: bool) -> Result<bool, SphError> {
+        let mut v: Vec<f64> = values.to_vec();
+        v.push(if failed { 1.0 } else { 0.0 });
+        max_over_ranks(self.0, &mut v)?;
+        values.copy_from_slice(&v[..values.len()]);
+        Ok(v[values.len()] > 0.0)
+    }
+}
+
+/// How a [`Domain`] cuts and widens.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DomainConfig {
+    /// The neighbour grid's Verlet skin.
+    pub skin: f64,
+    /// The kernel's support in units of h.
+    pub support: f64,
+    /// A particle's halo width at a cut, in supports (beyond twice the
+    /// skin): room for h to grow before the halo is widened.
+    pub halo: f64,
+    /// Most halo widenings per pass.
+    pub max_widenings: usize,
+}
+
+/// The particles one rank of a distributed run holds: its own, cut from
+/// the whole set along the Morton curve in pieces of equal count, and halo
+/// copies of the other ranks' particles within reach of them, all in the
+/// whole set's relative order (each particle's place in it, `order`, is a
+/// number that travels with it); with the grid they are binned in,
+/// pinned to the whole set's layout. Per-particle columns of the caller's
+/// (a viscosity switch's α, the scene's particle numbers) travel with the
+/// particles.
+///
+/// The collective steps ([`Domain::cut`], [`Domain::prepare`],
+/// [`Domain::exchange`], [`Domain::attempt`]) are called by every rank in
+/// the same order. With them, [`crate::compute_density_held`] and
+/// [`crate::compute_forces_held`] give every rank's own particles the
+/// one-process passes' bits (see [`Held`]).
+pub struct Domain<const D: usize> {
+    simbox: SimBox<D>,
+    config: DomainConfig,
+    /// The held particles: own and halo copies, in `order`.
+    pub particles: Particles<D>,
+    /// Each held particle's place in the whole set's order (ascending).
+    pub order: Vec<u64>,
+    /// The caller's per-particle columns (each as long as `particles`).
+    pub columns: Vec<Vec<f64>>,
+    /// Whether each held particle is a halo copy.
+    pub halo: Vec<bool>,
+    width: Vec<f64>,
+    x_cut: Vec<SVector<f64, D>>,
+    /// Per rank, the held indices of the own particles it has copies of.
+    exports: Vec<Vec<usize>>,
+    /// Per rank, the held slots of the copies it sends, in its order.
+    imports: Vec<Vec<usize>>,
+    /// The grid of the held particles.
+    pub cache: GridCache<D>,
+    cuts: u64,
+    widenings: u64,
+}
+
+/// Words per particle record beyond the columns: order, x, v, m, h,
+/// thermal, ρ, P, c, f, dv/dt, dthermal/dt, ∇·v, ∇×v, v_sig, width.
+const fn record_words(d: usize) -> usize {
+    1 + 4 * d + 12
+}
+
+impl<const D: usize> Domain<D> {
+    /// A rank's start: `particles` (with `order` and `columns`) are its
+    /// own, any share of the whole set; [`Domain::cut`] then cuts the set
+    /// and gives each rank its halo.
+    ///
+    /// # Errors
+    /// Columns or orders of the wrong length ([`SphError::LengthMismatch`]).
+    pub fn new(
+        simbox: SimBox<D>,
+        config: DomainConfig,
+        particles: Particles<D>,
+        order: Vec<u64>,
+        columns: Vec<Vec<f64>>,
+    ) -> Result<Self, SphError> {
+        let n = particles.len();
+        for (field, got) in std::iter::once(("order", order.len()))
+            .chain(columns.iter().map(|c| ("columns", c.len())))
+        {
+            if got != n {
+                return Err(SphError::LengthMismatch {
+                    field,
+                    got,
+                    expected: n,
+                });
+            }
+        }
+        let cache = GridCache::new(config.skin)?;
+        Ok(Self {
+            simbox,
+            config,
+            halo: vec![false; n],
+            width: vec![0.0; n],
+            x_cut: particles.x.clone(),
+            particles,
+            order,
+            columns,
+            exports: Vec::new(),
+            imports: Vec::new(),
+            cache,
+            cuts: 0,
+            widenings: 0,
+        })
+    }
+
+    /// Cuts made so far.
+    pub fn cuts(&self) -> u64 {
+        self.cuts
+    }
+
+    /// Halo widenings made so far.
+    pub fn widenings(&self) -> u64 {
+        self.widenings
+    }
+
+    /// The number of own particles.
+    pub fn owned(&self) -> usize {
+        self.halo.iter().filter(|&&h| !h).count()
+    }
+
+    /// Particle k's record: its fields, halo width and columns.
+    fn record(&self, k: usize, out: &mut Vec<u64>) {
+        let p = &self.particles;
+        out.push(self.order[k]);
+        let mut f = |v: f64| out.push(v.to_bits());
+        for a in 0..D {
+            f(p.x[k][a]);
+        }
+        for a in 0..D {
+            f(p.v[k][a]);
+        }
+        for v in [
+            p.m[k],
+            p.h[k],
+            p.thermal[k],
+            p.rho[k],
+            p.p[k],
+            p.c[k],
+            p.f[k],
+        ] {
+            f(v);
+        }
+        for a in 0..D {
+            f(p.dvdt[k][a]);
+        }
+        for a in 0..D {
+            f(self.x_cut[k][a]);
+        }
+        for v in [
+            p.dthermal_dt[k],
+            p.div_v[k],
+            p.curl_v[k],
+            p.v_sig[k],
+            self.width[k],
+        ] {
+            f(v);
+        }
+        for c in &self.columns {
+            f(c[k]);
+        }
+    }
+
+    /// Writes a record into held slot k.
+    fn put(&mut self, k: usize, r: &[u64]) {
+        let p = &mut self.particles;
+        let mut at = 1;
+        let mut g = || {
+            at += 1;
+            f64::from_bits(r[at - 1])
+        };
+        self.order[k] = r[0];
+        for a in 0..D {
+            p.x[k][a] = g();
+        }
+        for a in 0..D {
+            p.v[k][a] = g();
+        }
+        p.m[k] = g();
+        p.h[k] = g();
+        p.thermal[k] = g();
+        p.rho[k] = g();
+        p.p[k] = g();
+        p.c[k] = g();
+        p.f[k] = g();
+        for a in 0..D {
+            p.dvdt[k][a] = g();
+        }
+        for a in 0..D {
+            self.x_cut[k][a] = g();
+        }
+        p.dthermal_dt[k] = g();
+        p.div_v[k] = g();
+        p.curl_v[k] = g();
+        p.v_sig[k] = g();
+        self.width[k] = g();
+        for c in 0..self.columns.len() {
+            self.columns[c][k] = g();
+        }
+    }
+
+    /// Words per record.
+    fn stride(&self) -> usize {
+        record_words(D) + self.columns.len()
+    }
+
+    /// Replaces the held particles by `records` (each with whether it is a
+    /// halo copy), held in order.
+    fn hold(&mut self, mut records: Vec<(Vec<u64>, bool)>) {
+        records.sort_by_key(|(r, _)| r[0]);
+        let n = records.len();
+        let zero = SVector::<f64, D>::zeros();
+        let p = &mut self.particles;
+        p.x = vec![zero; n];
+        p.v = vec![zero; n];
+        p.dvdt = vec![zero; n];
+        for v in [
+            &mut p.m,
+            &mut p.h,
+            &mut p.thermal,
+            &mut p.rho,
+            &mut p.p,
+            &mut p.c,
+            &mut p.f,
+            &mut p.dthermal_dt,
+            &mut p.div_v,
+            &mut p.curl_v,
+            &mut p.v_sig,
+        ] {
+            *v = vec![0.0; n];
+        }
+        self.order = vec![0; n];
+        self.x_cut = vec![zero; n];
+        self.width = vec![0.0; n];
+        for c in &mut self.columns {
+            *c = vec![0.0; n];
+        }
+        self.halo = records.iter().map(|(_, h)| *h).collect();
+        for (k, (r, _)) in records.iter().enumerate() {
+            self.put(k, r);
+        }
+    }
+
+    /// Each rank's held particles are its own plus, for every own particle
+    /// of another rank within its halo width (at the positions `x`, wrapped),
+    /// a copy: the export lists (own held indices) per rank.
+    fn exports_for(
+        &self,
+        t: &mut dyn Transport,
+        x: &[SVector<f64, D>],
+    ) -> Result<Vec<Vec<usize>>, SphError> {
+        let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
+        let xo: Vec<_> = own.iter().map(|&k| x[k]).collect();
+        let wo: Vec<_> = own.iter().map(|&k| self.width[k]).collect();
+        let (lo, hi) = self.bounds(t, &xo)?;
+        let mut largest = [wo.iter().copied().fold(0.0, f64::max)];
+        max_over_ranks(t, &mut largest)?;
+        let coarse = KeySpace::for_reach(&self.simbox, lo, hi, largest[0], 10)?;
+        let reach = coarse.reach(&xo, &wo)?;
+        let words: Vec<u64> = reach
+            .iter()
+            .flat_map(|&(key, r)| [key, r.to_bits()])
+            .collect();
+        let reaches: Vec<Vec<(u64, f64)>> = t
+            .all_gather(&words)?
+            .into_iter()
+            .map(|w| w.chunks(2).map(|c| (c[0], f64::from_bits(c[1]))).collect())
+            .collect();
+        let map = HaloMap::new(coarse, &reaches)?;
+        let lists = map.exports(t.rank(), &xo, &wo)?;
+        let mut out = vec![Vec::new(); t.ranks()];
+        for (q, list) in lists.into_iter().enumerate() {
+            out[q] = list.into_iter().map(|i| own[i]).collect();
+        }
+        Ok(out)
+    }
+
+    /// The bounds of every rank's `x` together (a hair wider above, so a
+    /// key space holds them all).
+    fn bounds(
+        &self,
+        t: &mut dyn Transport,
+        x: &[SVector<f64, D>],
+    ) -> Result<([f64; D], [f64; D]), SphError> {
+        let mut v = vec![f64::NEG_INFINITY; 2 * D];
+        for xi in x {
+            for a in 0..D {
+                v[a] = v[a].max(-xi[a]);
+                v[D + a] = v[D + a].max(xi[a]);
+            }
+        }
+        max_over_ranks(t, &mut v)?;
+        let lo = std::array::from_fn(|a| -v[a]);
+        let hi = std::array::from_fn(|a| {
+            let h: f64 = v[D + a];
+            h + 1e-9 * h.abs().max(1.0)
+        });
+        Ok((lo, hi))
+    }
+
+    /// Sends copies of the exported particles (`exports`) and holds the own
+    /// particles and the copies received.
+    fn take_halo(
+        &mut self,
+        t: &mut dyn Transport,
+        exports: Vec<Vec<usize>>,
+    ) -> Result<(), SphError> {
+        let stride = self.stride();
+        let send: Vec<Vec<u64>> = exports
+            .iter()
+            .map(|list| {
+                let mut w = Vec::with_capacity(list.len() * stride);
+                for &k in list {
+                    self.record(k, &mut w);
+                }
+                w
+            })
+            .collect();
+        let got = t.all_to_all(send)?;
+        let export_orders: Vec<Vec<u64>> = exports
+            .iter()
+            .map(|list| list.iter().map(|&k| self.order[k]).collect())
+            .collect();
+        let mut records: Vec<(Vec<u64>, bool)> = Vec::new();
+        let mut w = Vec::with_capacity(stride);
+        for k in (0..self.halo.len()).filter(|&k| !self.halo[k]) {
+            w.clear();
+            self.record(k, &mut w);
+            records.push((w.clone(), false));
+        }
+        // Which rank each copy came from, in its order.
+        let mut from: Vec<(u64, usize)> = Vec::new();
+        for (q, words) in got.iter().enumerate() {
+            for r in words.chunks(stride) {
+                from.push((r[0], q));
+                records.push((r.to_vec(), true));
+            }
+        }
+        self.hold(records);
+        // The held slots of each rank's copies and of the own exports.
+        let slot = |o: u64, order: &[u64]| order.binary_search(&o).expect("held");
+        self.imports = vec![Vec::new(); t.ranks()];
+        for (o, q) in from {
+            self.imports[q].push(slot(o, &self.order));
+        }
+        self.exports = export_orders
+            .iter()
+            .map(|os| os.iter().map(|&o| slot(o, &self.order)).collect())
+            .collect();
+        Ok(())
+    }
+
+    /// Cuts the whole set again (every rank calls it): the own particles
+    /// are wrapped into the periodic box and cut along the Morton curve in
+    /// pieces of equal count, each goes to its new rank, every rank takes
+    /// the halo the others export to it for halo widths of
+    /// [`DomainConfig::halo`] supports plus twice the skin, and the grids
+    /// are built in the layout of every rank's own particles together for
+    /// grid radii `radii(h)` (as the one-process cache builds for them).
+    ///
+    /// # Errors
+    /// The transport's failure, or a position the grid refuses.
+    pub fn cut(
+        &mut self,
+        t: &mut dyn Transport,
+        radii: &dyn Fn(&[f64]) -> Vec<f64>,
+    ) -> Result<(), SphError> {
+        let ranks = t.ranks();
+        // Own particles only, wrapped.
+        let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
+        let stride = self.stride();
+        let mut mine = Vec::with_capacity(own.len() * stride);
+        for &k in &own {
+            self.record(k, &mut mine);
+        }
+        let mut records: Vec<(Vec<u64>, bool)> =
+            mine.chunks(stride).map(|r| (r.to_vec(), false)).collect();
+        self.hold(std::mem::take(&mut records));
+        for x in &mut self.particles.x {
+            self.simbox.wrap(x);
+        }
+        // The cut: equal counts along the curve of every rank's particles.
+        let (lo, hi) = self.bounds(t, &self.particles.x.clone())?;
+        let mut total = [self.particles.len() as u64];
+        sum_over_ranks(t, &mut total)?;
+        let level = level_for_count::<D>(total[0], ranks);
+        let space = KeySpace::new(&self.simbox, lo, hi, level)?;
+        let ones = vec![1u64; self.particles.len()];
+        let hist = space.histogram(&self.particles.x, &ones)?;
+        let words: Vec<u64> = hist.iter().flat_map(|&(k, w)| [k, w]).collect();
+        let parts: Vec<Vec<(u64, u64)>> = t
+            .all_gather(&words)?
+            .into_iter()
+            .map(|w| w.chunks(2).map(|c| (c[0], c[1])).collect())
+            .collect();
+        let domains = Domains::balance(&merge_histograms(&parts), ranks)?;
+        let mut send = vec![Vec::new(); ranks];
+        let mut w = Vec::with_capacity(stride);
+        for k in 0..self.particles.len() {
+            let q = domains.owner(space.key(k, &self.particles.x[k])?);
+            w.clear();
+            self.record(k, &mut w);
+            send[q].extend_from_slice(&w);
+        }
+        let got = t.all_to_all(send)?;
+        let records: Vec<(Vec<u64>, bool)> = got
+            .iter()
+            .flat_map(|words| words.chunks(stride).map(|r| (r.to_vec(), false)))
+            .collect();
+        self.hold(records);
+        // Halo widths, then the halo.
+        let (support, halo, skin) = (self.config.support, self.config.halo, self.config.skin);
+        self.width = self
+            .particles
+            .h
+            .iter()
+            .map(|h| halo * support * h + 2.0 * skin)
+            .collect();
+        let x = self.particles.x.clone();
+        let exports = self.exports_for(t, &x)?;
+        self.take_halo(t, exports)?;
+        self.x_cut = self.particles.x.clone();
+        // The grid in the layout of every rank's own particles together.
+        let r = radii(&self.particles.h);
+        let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
+        let xo: Vec<_> = own.iter().map(|&k| self.particles.x[k]).collect();
+        let ro: Vec<_> = own.iter().map(|&k| r[k]).collect();
+        let summary = GridSummary::of(&self.simbox, &xo, &ro, skin)?;
+        let layout = merged_layout(t, &self.simbox, &summary)?;
+        self.cache = GridCache::new(skin)?;
+        self.cache
+            .build_in(&layout, &self.simbox, &mut self.particles.x, &r)?;
+        self.cuts += 1;
+        Ok(())
+    }
+
+    /// Before a pass whose grid radii are `radii(h)`: cuts again when the
+    /// largest [`GridCache::excess`] over the ranks passes the skin, where
+    /// the one-process cache would rebuild. Returns whether it cut.
+    ///
+    /// # Errors
+    /// As [`Domain::cut`].
+    pub fn prepare(
+        &mut self,
+        t: &mut dyn Transport,
+        radii: &dyn Fn(&[f64]) -> Vec<f64>,
+    ) -> Result<bool, SphError> {
+        let mut excess =
+            [self
+                .cache
+                .excess(&self.simbox, &self.particles.x, &radii(&self.particles.h))];
+        max_over_ranks(t, &mut excess)?;
+        if excess[0] <= self.config.skin {
+            return Ok(false);
+        }
+        self.cut(t, radii)?;
+        Ok(true)
+    }
+
+    /// Refreshes every halo copy from its owner (all fields and columns).
+    ///
+    /// # Errors
+    /// The transport's failure.
+    pub fn exchange(&mut self, t: &mut dyn Transport) -> Result<(), SphError> {
+        let stride = self.stride();
+        let send: Vec<Vec<u64>> = self
+            .exports
+            .iter()
+            .map(|list| {
+                let mut w = Vec::with_capacity(list.len() * stride);
+                for &k in list {
+                    self.record(k, &mut w);
+                }
+                w
+            })
+            .collect();
+        let got = t.all_to_all(send)?;
+        for (q, words) in got.iter().enumerate() {
+            let slots = self.imports[q].clone();
+            for (r, k) in words.chunks(stride).zip(slots) {
+                // The copy keeps its own record of the cut position.
+                let x_cut = self.x_cut[k];
+                self.put(k, r);
+                self.x_cut[k] = x_cut;
+            }
+        }
+        Ok(())
+    }
+
+    /// The largest drift of any particle since its halo width was set.
+    fn moved(&self, t: &mut dyn Transport) -> Result<f64, SphError> {
+        let mut m = [self
+            .particles
+            .x
+            .iter()
+            .zip(&self.x_cut)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max)];
+        max_over_ranks(t, &mut m)?;
+        Ok(m[0])
+    }
+
+    /// The halo widths grown by the largest shortfall `wanted` (radius over
+    /// width; 1 where none) over the ranks, with a quarter to spare: the
+    /// ranks take the new halo, binned from the held particles' positions
+    /// and radii at the last build in the same layout, so the grid keeps
+    /// its cells and order with more particles.
+    fn widen(&mut self, t: &mut dyn Transport, shortfall: f64) -> Result<(), SphError> {
+        let moved = self.moved(t)?;
+        let mut grow = [shortfall];
+        max_over_ranks(t, &mut grow)?;
+        let layout = self
+            .cache
+            .pinned_layout()
+            .expect("a cut pins the grid's layout");
+        let built = self.cache.state().built.expect("a cut builds a grid");
+        // The build's positions and radii travel as two more columns.
+        let extra = self.columns.len();
+        for a in 0..D {
+            self.columns
+                .push(built.positions.iter().map(|x| x[a]).collect());
+        }
+        self.columns.push(built.radii);
+        for w in &mut self.width {
+            *w = (*w - 2.0 * moved) * 1.25 * grow[0].max(1.0);
+        }
+        // Own particles only, then the new halo.
+        let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
+        let stride = self.stride();
+        let mut mine = Vec::with_capacity(own.len() * stride);
+        for &k in &own {
+            self.record(k, &mut mine);
+        }
+        self.hold(mine.chunks(stride).map(|r| (r.to_vec(), false)).collect());
+        let mut x = self.particles.x.clone();
+        for xi in &mut x {
+            self.simbox.wrap(xi);
+        }
+        let exports = self.exports_for(t, &x)?;
+        self.take_halo(t, exports)?;
+        self.x_cut = self.particles.x.clone();
+        let r_build = self.columns.pop().expect("pushed above");
+        let x_cols: Vec<Vec<f64>> = self.columns.drain(extra..).collect();
+        let mut x_build: Vec<SVector<f64, D>> = (0..self.particles.len())
+            .map(|k| SVector::from_fn(|a, _| x_cols[a][k]))
+            .collect();
+        self.cache = GridCache::new(self.config.skin)?;
+        self.cache
+            .build_in(&layout, &self.simbox, &mut x_build, &r_build)?;
+        self.widenings += 1;
+        Ok(())
+    }
+
+    /// Runs `pass` on the held particles (every rank at once; it is given
+    /// their places in the whole set's order too) and, when a
+    /// rank's halo proves too narrow for it ([`SphError::HaloTooNarrow`]),
+    /// puts every rank's particles back as they were, widens the halo and
+    /// runs it again, up to [`DomainConfig::max_widenings`] times. A
+    /// failure of another kind on any rank ends the pass on every rank:
+    /// the rank that met it returns its error (naming the particle by its
+    /// place in the whole set's order), the others [`SphError::Ranks`].
+    ///
+    /// # Errors
+    /// As `pass`, or a halo still too narrow after the widenings.
+    pub fn attempt<T>(
+        &mut self,
+        t: &mut dyn Transport,
+        mut pass: impl FnMut(
+            &[u64],
+            &mut Particles<D>,
+            &mut GridCache<D>,
+            &mut Held<'_>,
+        ) -> Result<T, SphError>,
+    ) -> Result<T, SphError> {
+        let mut tries = 0;
+        loop {
+            let moved = self.moved(t)?;
+            let covered: Vec<f64> = self.width.iter().map(|w| w - 2.0 * moved).collect();
+            let saved = self.particles.clone();
+            let result = {
+                let mut link = Link(&mut *t);
+                let mut held = Held {
+                    halo: &self.halo,
+                    covered: &covered,
+                    ranks: &mut link,
+                };
+                pass(&self.order, &mut self.particles, &mut self.cache, &mut held)
+            };
+            // Every rank's outcome: 0 done, 1 halo too narrow (with the
+            // shortfall), 2 failed.
+            let (status, shortfall) = match &result {
+                Ok(_) => (0.0, 1.0),
+                Err(SphError::HaloTooNarrow {
+                    radius, covered, ..
+                }) => (1.0, radius / covered.max(f64::MIN_POSITIVE)),
+                Err(SphError::Ranks(_)) => (0.0, 1.0),
+                Err(_) => (2.0, 1.0),
+            };
+            let mut worst = [status];
+            max_over_ranks(t, &mut worst)?;
+            if worst[0] == 0.0 {
+                return result;
+            }
+            if worst[0] >= 2.0 {
+                return match result {
+                    // Named by its place in the whole set's order.
+                    Err(e) if status >= 2.0 => Err(e.renumbered(|k| self.order[k] as usize)),
+                    _ => Err(SphError::Ranks(
+                        "another rank failed in the same pass".into(),
+                    )),
+                };
+            }
+            tries += 1;
+            if tries > self.config.max_widenings {
+                return match result {
+                    Err(e @ SphError::HaloTooNarrow { .. }) => Err(e),
+                    _ => Err(SphError::Ranks(
+                        "another rank's halo stayed too narrow".into(),
+                    )),
+                };
+            }
+            self.particles = saved;
+            self.widen(t, shortfall)?;
+        }
+    }
+}
+
+/// A key-space level with enough cells along the curve to cut `total`
+/// particles into `ranks` pieces of nearly equal count (at least 64 cells
+/// a rank, at most the grid's Morton limit).
+fn level_for_count<const D: usize>(total: u64, ranks: usize) -> u32 {
+    let wanted = (total.max(1)).min(64 * ranks as u64 * 64);
+    let mut level = 1;
+    while level < 60 / D as u32 && (1u64 << (D as u32 * level)) < wanted {
+        level += 1;
+    }
+    level
+}
+
+/// The layout of every rank's particles: the rank's `summary` merged with
+/// every other's.
+fn merged_layout<const D: usize>(
+    t: &mut dyn Transport,
+    simbox: &SimBox<D>,
+    summary: &GridSummary<D>,
+) -> Result<GridLayout<D>, SphError> {
+    let mut words = vec![
+        summary.count,
+        summary.reach_min.to_bits(),
+        summary.reach_max.to_bits(),
+    ];
+    words.extend(summary.lo.iter().map(|v| v.to_bits()));
+    words.extend(summary.hi.iter().map(|v| v.to_bits()));
+    let merged = t
+        .all_gather(&words)?
+        .into_iter()
+        .map(|w| {
+            let f = |k: usize| f64::from_bits(w[k]);
+            GridSummary {
+                count: w[0],
+                reach_min: f(1),
+                reach_max: f(2),
+                lo: std::array::from_fn(|a| f(3 + a)),
+                hi: std::array::from_fn(|a| f(3 + D + a)),
+            }
+        })
+        .fold(GridSummary::empty(), |a, b| a.merge(&b));
+    Ok(merged.layout(simbox))
+}
