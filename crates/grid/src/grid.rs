@@ -329,6 +329,26 @@ impl<const D: usize> GridLayout<D> {
     pub fn levels(&self) -> (u32, u32) {
         (self.level_max, self.level_dense)
     }
+
+    /// The (dense-table, finer) keys of the cell a build in this layout
+    /// bins position `x` in (a position beyond an open axis's extent goes
+    /// to the edge cell). A build orders particles by them, ties in the
+    /// particles' order: a distributed run cuts its particles along the
+    /// dense keys, so each dense cell lies on one rank.
+    #[inline]
+    pub fn cell_keys(&self, x: &SVector<f64, D>) -> (u32, u32) {
+        let shift = self.level_max - self.level_dense;
+        let cells_axis = 1u64 << self.level_max;
+        let sub_mask = (1u32 << shift) - 1;
+        let mut c = [0u32; D];
+        for a in 0..D {
+            let u = (x[a] - self.origin[a]) / self.extent[a] * cells_axis as f64;
+            c[a] = (u.max(0.0) as u64).min(cells_axis - 1) as u32;
+        }
+        let dense = encode::<D>(&c.map(|v| v >> shift)) as u32;
+        let sub = encode::<D>(&c.map(|v| v & sub_mask)) as u32;
+        (dense, sub)
+    }
 }
 
 impl<const D: usize> GridSummary<D> {
@@ -569,22 +589,12 @@ impl<const D: usize> NeighbourGrid<D> {
     /// Counting sort into the dense cells, then Morton order inside them.
     fn bin(&mut self, positions: &[SVector<f64, D>], radii: &[f64]) {
         let shift = self.level_max - self.level_dense;
-        let cells_axis = 1u64 << self.level_max;
-        let sub_mask = (1u32 << shift) - 1;
         // Keys in parallel: (dense key, sub-key).
+        let layout = self.layout();
         let keys: Vec<(u32, u32)> = positions
             .par_iter()
             .with_min_len(4096)
-            .map(|x| {
-                let mut c = [0u32; D];
-                for a in 0..D {
-                    let u = (x[a] - self.origin[a]) / self.extent[a] * cells_axis as f64;
-                    c[a] = (u.max(0.0) as u64).min(cells_axis - 1) as u32;
-                }
-                let dense = encode::<D>(&c.map(|v| v >> shift)) as u32;
-                let sub = encode::<D>(&c.map(|v| v & sub_mask)) as u32;
-                (dense, sub)
-            })
+            .map(|x| layout.cell_keys(x))
             .collect();
         // O(N) counting sort into CSR arrays.
         let n_dense = 1usize << (D as u32 * self.level_dense);

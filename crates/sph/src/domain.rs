@@ -417,12 +417,13 @@ impl<const D: usize> Domain<D> {
     }
 
     /// Cuts the whole set again (every rank calls it): the own particles
-    /// are wrapped into the periodic box and cut along the Morton curve in
-    /// pieces of equal count, each goes to its new rank, every rank takes
+    /// are wrapped into the periodic box and cut along the Morton curve of
+    /// the grid's dense cells (in the layout of every rank's particles for
+    /// grid radii `radii(h)`) in pieces of equal count, so that each dense
+    /// cell lies on one rank; each particle goes to its new rank, every rank takes
     /// the halo the others export to it for halo widths of
     /// [`DomainConfig::halo`] supports plus twice the skin, and the grids
-    /// are built in the layout of every rank's own particles together for
-    /// grid radii `radii(h)` (as the one-process cache builds for them).
+    /// are built in that layout (as the one-process cache builds).
     ///
     /// # Errors
     /// The transport's failure, or a position the grid refuses.
@@ -445,15 +446,25 @@ impl<const D: usize> Domain<D> {
         for x in &mut self.particles.x {
             self.simbox.wrap(x);
         }
-        // The cut: equal counts along the curve of every rank's particles.
-        let (lo, hi) = self.bounds(t, &self.particles.x.clone())?;
-        let mut total = [self.particles.len() as u64];
-        sum_over_ranks(t, &mut total)?;
-        let level = level_for_count::<D>(total[0], ranks);
-        let space = KeySpace::new(&self.simbox, lo, hi, level)?;
-        let ones = vec![1u64; self.particles.len()];
-        let hist = space.histogram(&self.particles.x, &ones)?;
-        let words: Vec<u64> = hist.iter().flat_map(|&(k, w)| [k, w]).collect();
+        // The layout of every rank's particles together, as the
+        // one-process cache builds for these radii.
+        let skin = self.config.skin;
+        let r = radii(&self.particles.h);
+        let summary = GridSummary::of(&self.simbox, &self.particles.x, &r, skin)?;
+        let layout = merged_layout(t, &self.simbox, &summary)?;
+        // The cut: equal counts along the grid's dense cells, so that each
+        // cell, and so a run of the whole set's cell order, is one rank's.
+        let keys: Vec<u64> = self
+            .particles
+            .x
+            .iter()
+            .map(|x| layout.cell_keys(x).0 as u64)
+            .collect();
+        let mut counts = std::collections::BTreeMap::new();
+        for &k in &keys {
+            *counts.entry(k).or_insert(0u64) += 1;
+        }
+        let words: Vec<u64> = counts.iter().flat_map(|(&k, &w)| [k, w]).collect();
         let parts: Vec<Vec<(u64, u64)>> = t
             .all_gather(&words)?
             .into_iter()
@@ -462,11 +473,10 @@ impl<const D: usize> Domain<D> {
         let domains = Domains::balance(&merge_histograms(&parts), ranks)?;
         let mut send = vec![Vec::new(); ranks];
         let mut w = Vec::with_capacity(stride);
-        for k in 0..self.particles.len() {
-            let q = domains.owner(space.key(k, &self.particles.x[k])?);
+        for (k, &key) in keys.iter().enumerate() {
             w.clear();
             self.record(k, &mut w);
-            send[q].extend_from_slice(&w);
+            send[domains.owner(key)].extend_from_slice(&w);
         }
         let got = t.all_to_all(send)?;
         let records: Vec<(Vec<u64>, bool)> = got
@@ -475,7 +485,7 @@ impl<const D: usize> Domain<D> {
             .collect();
         self.hold(records);
         // Halo widths, then the halo.
-        let (support, halo, skin) = (self.config.support, self.config.halo, self.config.skin);
+        let (support, halo) = (self.config.support, self.config.halo);
         self.width = self
             .particles
             .h
@@ -486,13 +496,8 @@ impl<const D: usize> Domain<D> {
         let exports = self.exports_for(t, &x)?;
         self.take_halo(t, exports)?;
         self.x_cut = self.particles.x.clone();
-        // The grid in the layout of every rank's own particles together.
+        // The grid in that layout.
         let r = radii(&self.particles.h);
-        let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
-        let xo: Vec<_> = own.iter().map(|&k| self.particles.x[k]).collect();
-        let ro: Vec<_> = own.iter().map(|&k| r[k]).collect();
-        let summary = GridSummary::of(&self.simbox, &xo, &ro, skin)?;
-        let layout = merged_layout(t, &self.simbox, &summary)?;
         self.cache = GridCache::new(skin)?;
         self.cache
             .build_in(&layout, &self.simbox, &mut self.particles.x, &r)?;
@@ -551,6 +556,54 @@ impl<const D: usize> Domain<D> {
             }
         }
         Ok(())
+    }
+
+    /// After a step, as the one-process pipeline renumbers its particles
+    /// into the grid's cell order ([`GridCache::adopt_cell_order`]): the
+    /// held particles and columns go into their grid's cell order (the
+    /// whole set's, restricted to them), each own particle's place in the
+    /// whole set's order becomes its new number there (the ranks' own
+    /// particles are runs of dense cells, so a count of the ranks before
+    /// and of the own particles before it), and the halo copies take
+    /// theirs from their owners ([`Domain::exchange`]). Every rank calls
+    /// it.
+    ///
+    /// # Errors
+    /// The transport's failure.
+    pub fn renumber(&mut self, t: &mut dyn Transport) -> Result<(), SphError> {
+        if let Some(perm) = self.cache.adopt_cell_order() {
+            self.particles
+                .permute(&perm)
+                .expect("the grid's order is a permutation of the held particles");
+            let pick = |v: &[f64]| hydrokit_grid::permuted(v, &perm);
+            self.order = hydrokit_grid::permuted(&self.order, &perm);
+            self.halo = hydrokit_grid::permuted(&self.halo, &perm);
+            self.width = pick(&self.width);
+            self.x_cut = hydrokit_grid::permuted(&self.x_cut, &perm);
+            for c in &mut self.columns {
+                *c = pick(c);
+            }
+            // Held index k now holds what was at perm[k].
+            let mut new_of = vec![0; perm.len()];
+            for (k, &old) in perm.iter().enumerate() {
+                new_of[old as usize] = k;
+            }
+            for list in self.exports.iter_mut().chain(self.imports.iter_mut()) {
+                for k in list.iter_mut() {
+                    *k = new_of[*k];
+                }
+            }
+        }
+        let own = self.owned() as u64;
+        let counts = t.all_gather(&[own])?;
+        let mut next: u64 = counts[..t.rank()].iter().map(|c| c[0]).sum();
+        for k in 0..self.order.len() {
+            if !self.halo[k] {
+                self.order[k] = next;
+                next += 1;
+            }
+        }
+        self.exchange(t)
     }
 
     /// The largest drift of any particle since its halo width was set.
@@ -689,18 +742,6 @@ impl<const D: usize> Domain<D> {
             self.widen(t, shortfall)?;
         }
     }
-}
-
-/// A key-space level with enough cells along the curve to cut `total`
-/// particles into `ranks` pieces of nearly equal count (at least 64 cells
-/// a rank, at most the grid's Morton limit).
-fn level_for_count<const D: usize>(total: u64, ranks: usize) -> u32 {
-    let wanted = (total.max(1)).min(64 * ranks as u64 * 64);
-    let mut level = 1;
-    while level < 60 / D as u32 && (1u64 << (D as u32 * level)) < wanted {
-        level += 1;
-    }
-    level
 }
 
 /// The layout of every rank's particles: the rank's `summary` merged with

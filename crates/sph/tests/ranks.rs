@@ -163,6 +163,10 @@ impl<const D: usize> Scenario<D> {
             rec.counts.push([0, 0, f.interactions]);
             rec.snapshots.push(all(&p));
             Self::update(&mut p, self.dt);
+            // As the pipeline does after a step: into the grid's cell order.
+            if let Some(perm) = cache.adopt_cell_order() {
+                p.permute(&perm).unwrap();
+            }
         }
         rec
     }
@@ -246,7 +250,7 @@ impl<const D: usize> Scenario<D> {
             rec.counts.push(summed(t, [0, 0, f.interactions]));
             rec.snapshots.push(own(&dom));
             Self::update(&mut dom.particles, self.dt);
-            dom.exchange(t).unwrap();
+            dom.renumber(t).unwrap();
         }
         rec.cuts = dom.cuts();
         rec.widenings = dom.widenings();
