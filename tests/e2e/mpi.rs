@@ -11,14 +11,43 @@ use std::process::{Command, Output};
 
 /// `mpirun -np ranks hydrokit-e2e ARGS`, one thread per rank.
 fn mpirun(ranks: usize, args: &[&str]) -> Output {
+    mpirun_program(env!("CARGO_BIN_EXE_hydrokit-e2e"), ranks, args)
+}
+
+/// `mpirun -np ranks PROGRAM ARGS`, one thread per rank.
+fn mpirun_program(program: &str, ranks: usize, args: &[&str]) -> Output {
     Command::new("mpirun")
         .args(["--allow-run-as-root", "--oversubscribe", "-np"])
         .arg(ranks.to_string())
         .args(["-x", "RAYON_NUM_THREADS=1"])
-        .arg(env!("CARGO_BIN_EXE_hydrokit-e2e"))
+        .arg(program)
         .args(args)
         .run_output()
         .expect("mpirun runs (install Open MPI: apt-get install openmpi-bin libopenmpi-dev)")
+}
+
+/// The SPH passes over MPI ([`hydrokit_sph::Domain`] over the CLI's MPI
+/// transport): every own particle has one process's bits after every
+/// density and force pass of eight steps with grid rebuilds and
+/// renumbering, on 2, 3 and 4 ranks (the program checks and says so).
+#[test]
+fn sph_passes_over_mpi_give_every_particle_the_one_process_bits() {
+    for ranks in [2, 3, 4] {
+        let out = mpirun_program(env!("CARGO_BIN_EXE_hydrokit-e2e-ranks"), ranks, &[]);
+        ok(&out, &format!("the SPH passes on {ranks} ranks"));
+        let line = String::from_utf8_lossy(&out.stdout);
+        let line = line.trim();
+        assert!(
+            line.starts_with(&format!("ranks {ranks} passes 16 cuts "))
+                && line.ends_with(" identical"),
+            "{ranks} ranks: {line}"
+        );
+        let cuts: u64 = line.split(' ').nth(5).unwrap().parse().unwrap();
+        assert!(
+            cuts >= 2,
+            "{ranks} ranks: the grid was never rebuilt ({line})"
+        );
+    }
 }
 
 fn one_rank(args: &[&str]) -> Output {

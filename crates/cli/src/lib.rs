@@ -21,6 +21,8 @@
 pub mod distributed;
 #[cfg(feature = "hdf5")]
 pub mod hdf5;
+#[cfg(feature = "mpi")]
+pub mod transport;
 
 use std::process::ExitCode;
 
