@@ -51,9 +51,13 @@ pub struct Mpi {
 }
 
 impl Mpi {
-    /// Initialises MPI; None if it was initialised before.
+    /// Initialises MPI; None if it was initialised before. It asks for
+    /// MPI_THREAD_SERIALIZED: the SPH passes make their reductions from a
+    /// thread of rayon's pool (one at a time), not from the main thread.
     pub fn init() -> Option<Self> {
-        mpi::initialize().map(|u| Self { _universe: u })
+        mpi::initialize_with_threading(mpi::Threading::Serialized).map(|(u, _)| Self {
+            _universe: u,
+        })
     }
     /// This process's rank.
     pub fn rank(&self) -> usize {

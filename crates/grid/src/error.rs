@@ -124,7 +124,7 @@ pub enum GridError {
     /// positions or radii beyond its skin: the ranks must rebuild it
     /// together.
     #[error(
-        "the neighbour grid is {excess} beyond its build (skin {skin}): a rank's grid is rebuilt by every rank together"
+        "drift plus radius growth {excess} since the neighbour grid's build exceeds its skin {skin}: a grid pinned to the ranks' layout is rebuilt only by every rank together (GridCache::build_in, as Domain::prepare does)"
     )]
     RebuildDue {
         /// Largest displacement plus largest radius growth since the build.

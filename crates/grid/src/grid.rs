@@ -314,6 +314,10 @@ pub struct GridLayout<const D: usize> {
     extent: [f64; D],
     level_max: u32,
     level_dense: u32,
+    /// The largest reach (radius plus skin) of the set, rounded up to f32:
+    /// the top of the grid's reach pyramid, which sets the stencil of a
+    /// symmetric query.
+    reach_top: f32,
 }
 
 impl<const D: usize> GridLayout<D> {
@@ -496,6 +500,7 @@ impl<const D: usize> GridSummary<D> {
             extent,
             level_max: wanted.max(level_dense).min(level_dense + 31 / D as u32),
             level_dense,
+            reach_top: round_up_f32(r_max),
         }
     }
 }
@@ -556,6 +561,12 @@ impl<const D: usize> NeighbourGrid<D> {
             extent: self.extent,
             level_max: self.level_max,
             level_dense: self.level_dense,
+            reach_top: self
+                .reach_max
+                .first()
+                .and_then(|top| top.first())
+                .copied()
+                .unwrap_or(0.0),
         }
     }
 
@@ -583,6 +594,11 @@ impl<const D: usize> NeighbourGrid<D> {
             identity: false,
         };
         grid.bin(positions, radii);
+        // A symmetric query's stencil follows the largest reach: the whole
+        // set's, so that a rank's queries walk the cells in its order (for
+        // the whole set itself this is the pyramid's own top).
+        let top = &mut grid.reach_max[0][0];
+        *top = top.max(layout.reach_top);
         grid
     }
 

@@ -239,9 +239,13 @@ pub fn compute_density_active<K: Kernel<D>, const D: usize>(
 /// own ones it lists) get the values the one-process pass gives them, bit
 /// for bit; halo particles keep theirs. The pair-once sweep of
 /// [`DensityConfig::first_pass`] runs only when `active` is `None`, as on
-/// every rank then, and agrees its pair extent through `held.ranks`. The
-/// report counts own particles only (its sums over ranks are the
-/// one-process report's).
+/// every rank then, and agrees its pair extent through `held.ranks` (an
+/// `active` list, even of every particle, iterates each particle on its
+/// own: the one-process [`compute_density_active`] with a proper subset).
+/// The report counts own particles only: its iteration counts summed over
+/// the ranks, and its `max_iterations` maximised, are the one-process
+/// report's; `mean_neighbours` is the rank's own mean. Every rank must
+/// make the same held calls in the same order.
 ///
 /// # Errors
 /// As [`compute_density_cached`]; [`SphError::HaloTooNarrow`] when an own

@@ -56,6 +56,11 @@ pub fn sum_over_ranks(t: &mut dyn Transport, values: &mut [u64]) -> Result<(), S
     Ok(())
 }
 
+/// The error of a rank whose collective step failed elsewhere.
+fn another_rank() -> SphError {
+    SphError::Ranks("another rank failed in the same step".into())
+}
+
 /// A [`Transport`] as the [`Ranks`] of the held passes.
 struct Link<'a>(&'a mut dyn Transport);
 
@@ -93,10 +98,21 @@ pub struct DomainConfig {
 /// particles.
 ///
 /// The collective steps ([`Domain::cut`], [`Domain::prepare`],
-/// [`Domain::exchange`], [`Domain::attempt`]) are called by every rank in
-/// the same order. With them, [`crate::compute_density_held`] and
+/// [`Domain::exchange`], [`Domain::attempt`], [`Domain::renumber`]) are
+/// called by every rank in the same order, [`Domain::cut`] first. With
+/// them, [`crate::compute_density_held`] and
 /// [`crate::compute_forces_held`] give every rank's own particles the
-/// one-process passes' bits (see [`Held`]).
+/// one-process passes' bits (see [`Held`]). After the caller updates the
+/// particles (a kick, a drift), the halo copies are stale until
+/// [`Domain::exchange`] (or [`Domain::renumber`]) refreshes them; the next
+/// [`Domain::prepare`] or [`Domain::attempt`] must come after it. The
+/// `order` numbers are the particles' indices in the one-process arrays,
+/// each on one rank; `halo`, `order` and `cache` are for reading (the
+/// steps keep them consistent). A collective step that fails on one rank
+/// fails on every rank (the others with [`SphError::Ranks`]), so none waits
+/// for another. The cut balances particle counts in whole dense cells of
+/// the grid, so with few particles per rank the pieces are uneven (some
+/// may be empty).
 pub struct Domain<const D: usize> {
     simbox: SimBox<D>,
     config: DomainConfig,
@@ -183,6 +199,14 @@ impl<const D: usize> Domain<D> {
     /// The number of own particles.
     pub fn owned(&self) -> usize {
         self.halo.iter().filter(|&&h| !h).count()
+    }
+
+    /// The largest halo width: just below half the shortest periodic box
+    /// (a wider one would meet a particle's own images).
+    fn width_cap(&self) -> f64 {
+        (0..D)
+            .filter_map(|a| self.simbox.period(a))
+            .fold(f64::INFINITY, |c, l| c.min(0.5 * l * (1.0 - 1e-9)))
     }
 
     /// Particle k's record: its fields, halo width and columns.
@@ -322,13 +346,22 @@ impl<const D: usize> Domain<D> {
         let mut largest = [wo.iter().copied().fold(0.0, f64::max)];
         max_over_ranks(t, &mut largest)?;
         let coarse = KeySpace::for_reach(&self.simbox, lo, hi, largest[0], 10)?;
-        let reach = coarse.reach(&xo, &wo)?;
-        let words: Vec<u64> = reach
-            .iter()
-            .flat_map(|&(key, r)| [key, r.to_bits()])
-            .collect();
-        let reaches: Vec<Vec<(u64, f64)>> = t
-            .all_gather(&words)?
+        // A rank whose reach failed still takes part, flagged by a first
+        // word of 1 (an odd length).
+        let reach = coarse.reach(&xo, &wo);
+        let words: Vec<u64> = match &reach {
+            Ok(reach) => reach
+                .iter()
+                .flat_map(|&(key, r)| [key, r.to_bits()])
+                .collect(),
+            Err(_) => vec![1],
+        };
+        let all = t.all_gather(&words)?;
+        reach?;
+        if all.iter().any(|w| w.len() % 2 == 1) {
+            return Err(another_rank());
+        }
+        let reaches: Vec<Vec<(u64, f64)>> = all
             .into_iter()
             .map(|w| w.chunks(2).map(|c| (c[0], f64::from_bits(c[1]))).collect())
             .collect();
@@ -450,8 +483,8 @@ impl<const D: usize> Domain<D> {
         // one-process cache builds for these radii.
         let skin = self.config.skin;
         let r = radii(&self.particles.h);
-        let summary = GridSummary::of(&self.simbox, &self.particles.x, &r, skin)?;
-        let layout = merged_layout(t, &self.simbox, &summary)?;
+        let summary = GridSummary::of(&self.simbox, &self.particles.x, &r, skin);
+        let layout = merged_layout(t, &self.simbox, summary.map_err(SphError::from))?;
         // The cut: equal counts along the grid's dense cells, so that each
         // cell, and so a run of the whole set's cell order, is one rank's.
         let keys: Vec<u64> = self
@@ -486,11 +519,12 @@ impl<const D: usize> Domain<D> {
         self.hold(records);
         // Halo widths, then the halo.
         let (support, halo) = (self.config.support, self.config.halo);
+        let cap = self.width_cap();
         self.width = self
             .particles
             .h
             .iter()
-            .map(|h| halo * support * h + 2.0 * skin)
+            .map(|h| (halo * support * h + 2.0 * skin).min(cap))
             .collect();
         let x = self.particles.x.clone();
         let exports = self.exports_for(t, &x)?;
@@ -640,8 +674,9 @@ impl<const D: usize> Domain<D> {
                 .push(built.positions.iter().map(|x| x[a]).collect());
         }
         self.columns.push(built.radii);
+        let cap = self.width_cap();
         for w in &mut self.width {
-            *w = (*w - 2.0 * moved) * 1.25 * grow[0].max(1.0);
+            *w = ((*w - 2.0 * moved) * 1.25 * grow[0].max(1.0)).min(cap);
         }
         // Own particles only, then the new halo.
         let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
@@ -709,9 +744,10 @@ impl<const D: usize> Domain<D> {
             // shortfall), 2 failed.
             let (status, shortfall) = match &result {
                 Ok(_) => (0.0, 1.0),
+                // A NaN radius is no halo's fault: a failure like any other.
                 Err(SphError::HaloTooNarrow {
                     radius, covered, ..
-                }) => (1.0, radius / covered.max(f64::MIN_POSITIVE)),
+                }) if radius.is_finite() => (1.0, radius / covered.max(f64::MIN_POSITIVE)),
                 Err(SphError::Ranks(_)) => (0.0, 1.0),
                 Err(_) => (2.0, 1.0),
             };
@@ -732,7 +768,9 @@ impl<const D: usize> Domain<D> {
             tries += 1;
             if tries > self.config.max_widenings {
                 return match result {
-                    Err(e @ SphError::HaloTooNarrow { .. }) => Err(e),
+                    Err(e @ SphError::HaloTooNarrow { .. }) => {
+                        Err(e.renumbered(|k| self.order[k] as usize))
+                    }
                     _ => Err(SphError::Ranks(
                         "another rank's halo stayed too narrow".into(),
                     )),
@@ -749,17 +787,20 @@ impl<const D: usize> Domain<D> {
 fn merged_layout<const D: usize>(
     t: &mut dyn Transport,
     simbox: &SimBox<D>,
-    summary: &GridSummary<D>,
+    summary: Result<GridSummary<D>, SphError>,
 ) -> Result<GridLayout<D>, SphError> {
-    let mut words = vec![
-        summary.count,
-        summary.reach_min.to_bits(),
-        summary.reach_max.to_bits(),
-    ];
-    words.extend(summary.lo.iter().map(|v| v.to_bits()));
-    words.extend(summary.hi.iter().map(|v| v.to_bits()));
-    let merged = t
-        .all_gather(&words)?
+    // A rank whose summary failed still takes part, flagged.
+    let s = summary.as_ref().map_or(GridSummary::empty(), |s| *s);
+    let mut words = vec![s.count, s.reach_min.to_bits(), s.reach_max.to_bits()];
+    words.extend(s.lo.iter().map(|v| v.to_bits()));
+    words.extend(s.hi.iter().map(|v| v.to_bits()));
+    words.push(summary.is_err() as u64);
+    let all = t.all_gather(&words)?;
+    summary?;
+    if all.iter().any(|w| w.last() == Some(&1)) {
+        return Err(another_rank());
+    }
+    let merged = all
         .into_iter()
         .map(|w| {
             let f = |k: usize| f64::from_bits(w[k]);

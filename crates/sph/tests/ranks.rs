@@ -20,9 +20,9 @@ use std::sync::{Arc, Barrier, Mutex};
 use hydrokit_grid::{GridCache, SimBox};
 use hydrokit_kernel::{CubicSpline, Kernel};
 use hydrokit_sph::{
-    compute_density_active, compute_density_cached, compute_density_held, compute_forces_cached,
-    compute_forces_held, density_search_radii, sum_over_ranks, DensityConfig, Domain, DomainConfig,
-    Eos, Formulation, Particles, SphError, Transport,
+    compute_density_active, compute_density_cached, compute_density_held, compute_forces_active,
+    compute_forces_cached, compute_forces_held, density_search_radii, sum_over_ranks,
+    DensityConfig, Domain, DomainConfig, Eos, Formulation, Particles, SphError, Transport,
 };
 use nalgebra::SVector;
 
@@ -162,6 +162,14 @@ impl<const D: usize> Scenario<D> {
             let f = compute_forces_cached(&k, &b, &eos, &mut p, &(), &mut cache).unwrap();
             rec.counts.push([0, 0, f.interactions]);
             rec.snapshots.push(all(&p));
+            if step % 3 == 2 {
+                // The force pass of a subset (each pair from its own side).
+                let active: Vec<usize> = (0..p.len()).filter(|i| i % 3 == 1).collect();
+                let f =
+                    compute_forces_active(&k, &b, &eos, &mut p, &(), &mut cache, &active).unwrap();
+                rec.counts.push([0, 0, f.interactions]);
+                rec.snapshots.push(all(&p));
+            }
             Self::update(&mut p, self.dt);
             // As the pipeline does after a step: into the grid's cell order.
             if let Some(perm) = cache.adopt_cell_order() {
@@ -249,6 +257,18 @@ impl<const D: usize> Scenario<D> {
                 .unwrap();
             rec.counts.push(summed(t, [0, 0, f.interactions]));
             rec.snapshots.push(own(&dom));
+            if step % 3 == 2 {
+                dom.prepare(t, &support).unwrap();
+                let f = dom
+                    .attempt(t, |order, p, c, held| {
+                        let active: Vec<usize> =
+                            (0..order.len()).filter(|&i| order[i] % 3 == 1).collect();
+                        compute_forces_held(&k, &b, &eos, p, &(), c, Some(&active), held)
+                    })
+                    .unwrap();
+                rec.counts.push(summed(t, [0, 0, f.interactions]));
+                rec.snapshots.push(own(&dom));
+            }
             Self::update(&mut dom.particles, self.dt);
             dom.renumber(t).unwrap();
         }
@@ -352,6 +372,13 @@ fn compare<const D: usize>(
 /// A jittered lattice of `side`^D particles in the unit box with masses,
 /// smoothing lengths, velocities and thermal variables that vary.
 fn cloud<const D: usize>(side: usize, seed: u64) -> Particles<D> {
+    cloud_with(side, seed, 1.0)
+}
+
+/// [`cloud`] with masses `contrast` times larger where the last
+/// coordinate passes 1/2 (so h there is larger by the d-th root once the
+/// density pass converges).
+fn cloud_with<const D: usize>(side: usize, seed: u64, contrast: f64) -> Particles<D> {
     let mut next = uniform(seed);
     let dx = 1.0 / side as f64;
     let n = side.pow(D as u32);
@@ -368,7 +395,10 @@ fn cloud<const D: usize>(side: usize, seed: u64) -> Particles<D> {
     let vol = dx.powi(D as i32);
     let m = x
         .iter()
-        .map(|xi| vol * (1.0 + 0.3 * (two_pi * xi[0]).sin()))
+        .map(|xi| {
+            let heavy = if xi[D - 1] > 0.5 { contrast } else { 1.0 };
+            vol * heavy * (1.0 + 0.3 * (two_pi * xi[0]).sin())
+        })
         .collect();
     let h = (0..n)
         .map(|_| 1.2 * dx * (1.0 + 0.16 * (next() - 0.5)))
@@ -401,6 +431,18 @@ fn ranks_give_their_particles_the_one_process_bits_2d() {
             "{ranks} ranks: the grid was never rebuilt ({cuts} cuts)"
         );
     }
+    // An open box, masses 16:1 across y = 1/2, four ranks cut along y: the
+    // lowest rank holds no heavy particle, its largest radius is a quarter
+    // of the whole set's, and the subset force pass's symmetric queries
+    // still walk the cells in the one-process order (a grid's top reach is
+    // the whole set's).
+    let short = Scenario {
+        simbox: SimBox::<2>::open(),
+        steps: 3,
+        dt: 0.002,
+        skin: 0.3,
+    };
+    compare(short, cloud_with::<2>(48, 11, 16.0), 4, 1.3);
 }
 
 #[test]
@@ -479,7 +521,7 @@ fn a_failure_on_one_rank_ends_the_pass_on_every_rank() {
         skin: 0.3,
     };
     let skin = scenario.skin(&p);
-    let errors: Vec<SphError> = std::thread::scope(|s| {
+    let both: Vec<(SphError, SphError)> = std::thread::scope(|s| {
         let jobs: Vec<_> = (0..ranks)
             .map(|q| {
                 let (p, shared) = (&p, Arc::clone(&shared));
@@ -509,16 +551,37 @@ fn a_failure_on_one_rank_ends_the_pass_on_every_rank() {
                             dom.particles.h[k] = f64::NAN;
                         }
                         let config = Scenario::<2>::config(0);
-                        dom.attempt(&mut t, |_, p, c, held| {
-                            compute_density_held(&CubicSpline, &simbox, p, &config, c, None, held)
-                        })
-                        .unwrap_err()
+                        let pass = dom
+                            .attempt(&mut t, |_, p, c, held| {
+                                compute_density_held(
+                                    &CubicSpline,
+                                    &simbox,
+                                    p,
+                                    &config,
+                                    c,
+                                    None,
+                                    held,
+                                )
+                            })
+                            .unwrap_err();
+                        // A cut with the NaN fails on every rank too.
+                        let cut = dom.cut(&mut t, &radii).unwrap_err();
+                        (pass, cut)
                     })
                 })
             })
             .collect();
         jobs.into_iter().map(|j| j.join().unwrap()).collect()
     });
+    let cuts: Vec<&SphError> = both.iter().map(|b| &b.1).collect();
+    assert_eq!(
+        cuts.iter()
+            .filter(|e| !matches!(e, SphError::Ranks(_)))
+            .count(),
+        1,
+        "one rank reports the cut's failure: {cuts:?}"
+    );
+    let errors: Vec<SphError> = both.into_iter().map(|b| b.0).collect();
     let own: Vec<_> = errors
         .iter()
         .filter(|e| {
