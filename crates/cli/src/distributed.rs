@@ -55,9 +55,8 @@ impl Mpi {
     /// MPI_THREAD_SERIALIZED: the SPH passes make their reductions from a
     /// thread of rayon's pool (one at a time), not from the main thread.
     pub fn init() -> Option<Self> {
-        mpi::initialize_with_threading(mpi::Threading::Serialized).map(|(u, _)| Self {
-            _universe: u,
-        })
+        mpi::initialize_with_threading(mpi::Threading::Serialized)
+            .map(|(u, _)| Self { _universe: u })
     }
     /// This process's rank.
     pub fn rank(&self) -> usize {
