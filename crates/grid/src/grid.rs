@@ -1555,6 +1555,7 @@ impl<const D: usize> NeighbourGrid<D> {
             positions,
             radii,
             bounds,
+            marked: None,
         })
     }
 
@@ -1939,6 +1940,9 @@ pub struct Pruned<'a, const D: usize> {
     positions: &'a [SVector<f64, D>],
     radii: &'a [f64],
     bounds: Bounds<D>,
+    /// Per dense cell, whether it holds a marked particle
+    /// ([`Pruned::with_marked`]).
+    marked: Option<Vec<bool>>,
 }
 
 /// Most dense cells in the stencil of a cell-pair sweep; beyond it each
@@ -2001,7 +2005,20 @@ impl<const D: usize> CellPairs<'_, D> {
     /// chunk until another scan chunk might not fit. Returns the distance
     /// evaluations.
     #[inline]
-    pub fn after_chunks<F>(&mut self, rank: usize, mut f: F) -> usize
+    pub fn after_chunks<F>(&mut self, rank: usize, f: F) -> usize
+    where
+        F: FnMut(&PairChunk<D>),
+    {
+        self.after_chunks_marked(rank, false, f)
+    }
+
+    /// [`CellPairs::after_chunks`], with `marked_only` only the partners in
+    /// dense cells that hold a particle marked by [`Pruned::with_marked`]
+    /// (all of them in a view without marks, or when the sweep falls back
+    /// to per-particle queries): a rank's halo particle needs its pairs
+    /// with the rank's own particles only. The pairs it does give come in
+    /// the same order.
+    pub fn after_chunks_marked<F>(&mut self, rank: usize, marked_only: bool, mut f: F) -> usize
     where
         F: FnMut(&PairChunk<D>),
     {
@@ -2037,6 +2054,7 @@ impl<const D: usize> CellPairs<'_, D> {
             r * r
         };
         let mut evaluated = 0;
+        let marked = view.marked.as_deref().filter(|_| marked_only);
         for near in &self.kept {
             let lo = (near.lo as usize).max(rank + 1);
             let hi = near.hi as usize;
@@ -2044,6 +2062,9 @@ impl<const D: usize> CellPairs<'_, D> {
                 continue;
             }
             let k = near.cell as usize;
+            if marked.is_some_and(|m| !m[k]) {
+                continue;
+            }
             let xs = x - near.shift;
             let mut d2 = 0.0;
             for a in 0..D {
@@ -2216,6 +2237,35 @@ impl<const D: usize> Pruned<'_, D> {
     /// one [`GridLayout`]) are the values of the view of every particle.
     pub fn pair_extent(&self) -> (f64, f64) {
         (self.bounds.r_top, self.bounds.spill)
+    }
+
+    /// This view with the dense cells that hold a particle with `mark[i]`
+    /// set noted, for [`CellPairs::after_chunks_marked`] (a rank marks its
+    /// own particles). `mark` has one entry per particle.
+    ///
+    /// # Errors
+    /// [`GridError::OutputLength`] for a `mark` of another length.
+    pub fn with_marked(mut self, mark: &[bool]) -> Result<Self, GridError> {
+        let g = self.grid;
+        if mark.len() != g.n {
+            return Err(GridError::OutputLength {
+                expected: g.n,
+                got: mark.len(),
+            });
+        }
+        let cells = g.offsets.len() - 1;
+        self.marked = Some(
+            (0..cells)
+                .into_par_iter()
+                .with_min_len(1024)
+                .map(|c| {
+                    g.order[g.offsets[c] as usize..g.offsets[c + 1] as usize]
+                        .iter()
+                        .any(|&i| mark[i as usize])
+                })
+                .collect(),
+        );
+        Ok(self)
     }
 
     /// This view with its pair extent raised to (`radius`, `spill`) where

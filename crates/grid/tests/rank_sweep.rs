@@ -69,10 +69,48 @@ fn sweep_order<const D: usize>(
     seen.into_iter().map(|m| m.into_inner().unwrap()).collect()
 }
 
+/// [`sweep_order`] through [`hydrokit_grid::CellPairs::after_chunks_marked`]:
+/// a particle whose `marked_only(i)` holds meets only partners in cells
+/// that hold a marked particle. Returns the orders and the pairs met.
+fn sweep_order_marked<const D: usize>(
+    view: &hydrokit_grid::Pruned<'_, D>,
+    n: usize,
+    global: &[usize],
+    marked_only: &(dyn Fn(usize) -> bool + Sync),
+) -> (Vec<Vec<usize>>, u64) {
+    let seen: Vec<Mutex<Vec<usize>>> = (0..n).map(|_| Mutex::new(Vec::new())).collect();
+    let mut pairs = 0u64;
+    let total = view.par_pairs_once(|cell, rank, i| {
+        let mut met = 0u64;
+        cell.after_chunks_marked(rank, marked_only(i), |c| {
+            for &j in c.j() {
+                let j = j as usize;
+                seen[i].lock().unwrap().push(global[j]);
+                seen[j].lock().unwrap().push(global[i]);
+                met += 1;
+            }
+        });
+        met
+    });
+    pairs += total;
+    (
+        seen.into_iter().map(|m| m.into_inner().unwrap()).collect(),
+        pairs,
+    )
+}
+
 /// Cuts the cloud among `ranks` ranks along the Morton curve, gives each
 /// its halo, and checks that every rank's sweep meets its own particles'
-/// neighbours as the one-process sweep does.
-fn check<const D: usize>(simbox: &SimBox<D>, seed: u64, n: usize, ranks: usize, cluster: bool) {
+/// neighbours as the one-process sweep does, with and without the halo
+/// particles' pairs among themselves ([`hydrokit_grid::Pruned::with_marked`]).
+/// Returns the pairs the ranks met with marking and without.
+fn check<const D: usize>(
+    simbox: &SimBox<D>,
+    seed: u64,
+    n: usize,
+    ranks: usize,
+    cluster: bool,
+) -> (u64, u64) {
     let (x, r, moved) = cloud::<D>(seed, n, cluster);
     let everyone: Vec<usize> = (0..n).collect();
     let grid = NeighbourGrid::build(simbox, &x, &r, 0.0).unwrap();
@@ -159,8 +197,29 @@ fn check<const D: usize>(simbox: &SimBox<D>, seed: u64, n: usize, ranks: usize, 
         .map(|v| v.pair_extent())
         .fold((0.0_f64, 0.0_f64), |(a, b), (c, d)| (a.max(c), b.max(d)));
     assert_eq!((radius, spill), view.pair_extent());
+    let (mut met_marked, mut met_all) = (0, 0);
     for (q, v) in views.into_iter().enumerate() {
         let v = v.with_pair_extent(radius, spill);
+        // Halo particles meet only partners in cells holding own ones: the
+        // own particles' orders stay, with fewer pairs met.
+        let own: Vec<bool> = held[q].iter().map(|i| owned[q].contains(i)).collect();
+        let (all_pairs, every) = sweep_order_marked(&v, held[q].len(), &held[q], &|_| false);
+        let marked = v.clone().with_marked(&own).unwrap();
+        let (fewer, some) = sweep_order_marked(&marked, held[q].len(), &held[q], &|k| !own[k]);
+        assert!(some <= every, "rank {q}: marking met more pairs");
+        (met_marked, met_all) = (met_marked + some, met_all + every);
+        for (k, i) in held[q].iter().enumerate() {
+            if own[k] {
+                assert_eq!(
+                    fewer[k], all_pairs[k],
+                    "rank {q}: particle {i} (marked sweep)"
+                );
+                assert_eq!(
+                    all_pairs[k], whole[*i],
+                    "rank {q}: particle {i} (chunked sweep)"
+                );
+            }
+        }
         let got = sweep_order(&v, held[q].len(), &held[q]);
         let mut owned_here = 0;
         for (k, &i) in held[q].iter().enumerate() {
@@ -175,16 +234,26 @@ fn check<const D: usize>(simbox: &SimBox<D>, seed: u64, n: usize, ranks: usize, 
         }
         assert_eq!(owned_here, owned[q].len());
     }
+    (met_marked, met_all)
 }
 
 #[test]
 fn a_rank_sweeps_its_particles_pairs_in_the_one_process_order_2d() {
     let periodic = SimBox::<2>::periodic([0.0; 2], [1.0; 2]).unwrap();
     let open = SimBox::<2>::open();
+    let (mut marked, mut all) = (0, 0);
     for (seed, ranks) in [(1, 2), (2, 3), (3, 4)] {
-        check(&periodic, seed, 1500, ranks, false);
-        check(&open, seed, 1500, ranks, true);
+        for (m, a) in [
+            check(&periodic, seed, 1500, ranks, false),
+            check(&open, seed, 1500, ranks, true),
+        ] {
+            (marked, all) = (marked + m, all + a);
+        }
     }
+    // Pairs of two halo particles were skipped (the 1-D and 3-D clouds'
+    // radii span too many dense cells for cell pairs: their sweeps fall
+    // back to per-particle queries, which do not skip).
+    assert!(marked < all, "no pair of two halo particles skipped");
 }
 
 #[test]

@@ -364,11 +364,12 @@ fn density_core<K: Kernel<D>, const D: usize>(
             Some(h) => {
                 let local = view.as_ref().map(|v| v.pair_extent()).map_err(Clone::clone);
                 let (r, s) = h.agree_extent(local)?;
-                view?.with_pair_extent(r, s)
+                let own: Vec<bool> = h.halo.iter().map(|&x| !x).collect();
+                view?.with_pair_extent(r, s).with_marked(&own)?
             }
             None => view?,
         };
-        let sums = first_pass(kernel, &view, p);
+        let sums = first_pass(kernel, &view, p, halo);
         let own = (0..n)
             .into_par_iter()
             .with_min_len(4096)
@@ -570,6 +571,7 @@ fn first_pass<K: Kernel<D>, const D: usize>(
     kernel: &K,
     grid: &Pruned<'_, D>,
     p: &Particles<D>,
+    halo: Option<&[bool]>,
 ) -> Sums {
     let width = CURL + curl_components(D);
     let sums = Sums::new(p.len(), width, |i, s| {
@@ -588,7 +590,9 @@ fn first_pass<K: Kernel<D>, const D: usize>(
         let (mut rho, mut drho, mut div, mut count) = (0.0, 0.0, 0.0, 0.0);
         let mut curl = [0.0; 3];
         let mut pairs = 0;
-        cell.after_chunks(rank, |c| {
+        // A rank's halo particle: its pairs with the rank's own only.
+        let foreign = halo.is_some_and(|h| h[i]);
+        cell.after_chunks_marked(rank, foreign, |c| {
             let n = c.len();
             pairs += n;
             for (h_j, &j) in t.h_j.iter_mut().zip(c.j()) {

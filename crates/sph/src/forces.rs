@@ -405,7 +405,8 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         Some(h) if sweep => {
             let local = grid.as_ref().map(|v| v.pair_extent()).map_err(Clone::clone);
             let (r, s) = h.agree_extent(local)?;
-            grid?.with_pair_extent(r, s)
+            let own: Vec<bool> = h.halo.iter().map(|&x| !x).collect();
+            grid?.with_pair_extent(r, s).with_marked(&own)?
         }
         _ => grid?,
     };
@@ -675,7 +676,9 @@ fn pairs_once<K: Kernel<D>, T: PairTerm<D>, const D: usize, const ENERGY: bool, 
         let mut extra_thermal = 0.0;
         let mut v_sig = 0.0_f64;
         let mut count = 0u64;
-        cell.after_chunks(rank, |c| {
+        // A rank's halo particle: its pairs with the rank's own only.
+        let foreign = halo.is_some_and(|h| h[i]);
+        cell.after_chunks_marked(rank, foreign, |c| {
             let n = c.len();
             // Each pair's two sides; a rank counts its own particles' only.
             count += match halo {

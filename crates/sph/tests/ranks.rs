@@ -69,6 +69,34 @@ impl Transport for Threads {
     }
 }
 
+/// `f(q, transport)` on `ranks` threads at once, each with a one-thread
+/// pool and its end of shared mailboxes; the results in rank order.
+fn on_ranks<T: Send>(ranks: usize, f: impl Fn(usize, &mut Threads) -> T + Sync) -> Vec<T> {
+    let shared = Arc::new(Mailboxes {
+        slots: Mutex::new(vec![Vec::new(); ranks * ranks]),
+        barrier: Barrier::new(ranks),
+    });
+    let f = &f;
+    std::thread::scope(|s| {
+        let jobs: Vec<_> = (0..ranks)
+            .map(|q| {
+                let shared = Arc::clone(&shared);
+                s.spawn(move || {
+                    common::on_threads(1, || {
+                        let mut t = Threads {
+                            rank: q,
+                            ranks,
+                            shared,
+                        };
+                        f(q, &mut t)
+                    })
+                })
+            })
+            .collect();
+        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+    })
+}
+
 /// Every own particle's compared fields after one pass: (order, bits).
 type Snapshot = Vec<(u64, Vec<u64>)>;
 
@@ -307,28 +335,9 @@ fn compare<const D: usize>(
 ) -> (u64, u64) {
     let n = p.len();
     let one = scenario.one(p.clone());
-    let shared = Arc::new(Mailboxes {
-        slots: Mutex::new(vec![Vec::new(); ranks * ranks]),
-        barrier: Barrier::new(ranks),
-    });
-    let records: Vec<Record> = std::thread::scope(|s| {
-        let jobs: Vec<_> = (0..ranks)
-            .map(|q| {
-                let (p, shared) = (&p, Arc::clone(&shared));
-                s.spawn(move || {
-                    common::on_threads(1, || {
-                        let mut t = Threads {
-                            rank: q,
-                            ranks,
-                            shared,
-                        };
-                        let mine = (q..n).step_by(ranks).collect();
-                        scenario.rank(p, mine, halo, &mut t)
-                    })
-                })
-            })
-            .collect();
-        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+    let records: Vec<Record> = on_ranks(ranks, |q, t| {
+        let mine = (q..n).step_by(ranks).collect();
+        scenario.rank(&p, mine, halo, t)
     });
     for (pass, whole) in one.snapshots.iter().enumerate() {
         let what = format!("{D}-D, {ranks} ranks, pass {pass}");
@@ -510,10 +519,6 @@ fn a_failure_on_one_rank_ends_the_pass_on_every_rank() {
     let simbox = SimBox::<2>::periodic([0.0; 2], [1.0; 2]).unwrap();
     let p = cloud::<2>(16, 5);
     let ranks = 3;
-    let shared = Arc::new(Mailboxes {
-        slots: Mutex::new(vec![Vec::new(); ranks * ranks]),
-        barrier: Barrier::new(ranks),
-    });
     let scenario = Scenario {
         simbox,
         steps: 1,
@@ -521,57 +526,31 @@ fn a_failure_on_one_rank_ends_the_pass_on_every_rank() {
         skin: 0.3,
     };
     let skin = scenario.skin(&p);
-    let both: Vec<(SphError, SphError)> = std::thread::scope(|s| {
-        let jobs: Vec<_> = (0..ranks)
-            .map(|q| {
-                let (p, shared) = (&p, Arc::clone(&shared));
-                s.spawn(move || {
-                    common::on_threads(1, || {
-                        let mut t = Threads {
-                            rank: q,
-                            ranks,
-                            shared,
-                        };
-                        let mine: Vec<usize> = (q..p.len()).step_by(ranks).collect();
-                        let config = DomainConfig {
-                            skin,
-                            support: 2.0,
-                            halo: 1.3,
-                            max_widenings: 2,
-                        };
-                        let order = mine.iter().map(|&i| i as u64).collect();
-                        let mut dom =
-                            Domain::new(simbox, config, pick(p, &mine), order, Vec::new()).unwrap();
-                        let radii = |h: &[f64]| h.iter().map(|h| 2.0 * h).collect();
-                        dom.cut(&mut t, &radii).unwrap();
-                        // After the cut, on its owner only.
-                        if let Some(k) =
-                            (0..dom.order.len()).find(|&k| dom.order[k] == 100 && !dom.halo[k])
-                        {
-                            dom.particles.h[k] = f64::NAN;
-                        }
-                        let config = Scenario::<2>::config(0);
-                        let pass = dom
-                            .attempt(&mut t, |_, p, c, held| {
-                                compute_density_held(
-                                    &CubicSpline,
-                                    &simbox,
-                                    p,
-                                    &config,
-                                    c,
-                                    None,
-                                    held,
-                                )
-                            })
-                            .unwrap_err();
-                        // A cut with the NaN fails on every rank too.
-                        let cut = dom.cut(&mut t, &radii).unwrap_err();
-                        (pass, cut)
-                    })
-                })
+    let both: Vec<(SphError, SphError)> = on_ranks(ranks, |q, t| {
+        let mine: Vec<usize> = (q..p.len()).step_by(ranks).collect();
+        let config = DomainConfig {
+            skin,
+            support: 2.0,
+            halo: 1.3,
+            max_widenings: 2,
+        };
+        let order = mine.iter().map(|&i| i as u64).collect();
+        let mut dom = Domain::new(simbox, config, pick(&p, &mine), order, Vec::new()).unwrap();
+        let radii = |h: &[f64]| h.iter().map(|h| 2.0 * h).collect();
+        dom.cut(t, &radii).unwrap();
+        // After the cut, on its owner only.
+        if let Some(k) = (0..dom.order.len()).find(|&k| dom.order[k] == 100 && !dom.halo[k]) {
+            dom.particles.h[k] = f64::NAN;
+        }
+        let config = Scenario::<2>::config(0);
+        let pass = dom
+            .attempt(t, |_, p, c, held| {
+                compute_density_held(&CubicSpline, &simbox, p, &config, c, None, held)
             })
-            .collect();
-        jobs.into_iter().map(|j| j.join().unwrap()).collect()
+            .unwrap_err();
+        // A cut with the NaN fails on every rank too.
+        let cut = dom.cut(t, &radii).unwrap_err();
+        (pass, cut)
     });
     let cuts: Vec<&SphError> = both.iter().map(|b| &b.1).collect();
     assert_eq!(
