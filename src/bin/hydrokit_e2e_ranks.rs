@@ -181,7 +181,7 @@ fn main() -> ExitCode {
             one.permute(&perm).expect("a permutation");
         }
         update(&mut dom.particles);
-        if let Err(e) = dom.renumber(&mut t) {
+        if let Err(e) = dom.exchange(&mut t).and_then(|()| dom.renumber(&mut t)) {
             eprintln!("rank {rank}: step {step}: renumbering: {e}");
             return ExitCode::FAILURE;
         }

@@ -104,7 +104,7 @@ pub struct DomainConfig {
 /// [`crate::compute_forces_held`] give every rank's own particles the
 /// one-process passes' bits (see [`Held`]). After the caller updates the
 /// particles (a kick, a drift), the halo copies are stale until
-/// [`Domain::exchange`] (or [`Domain::renumber`]) refreshes them; the next
+/// [`Domain::exchange`] refreshes them; the next
 /// [`Domain::prepare`] or [`Domain::attempt`] must come after it. The
 /// `order` numbers are the particles' indices in the one-process arrays,
 /// each on one rank; `halo`, `order` and `cache` are for reading (the
@@ -134,6 +134,39 @@ pub struct Domain<const D: usize> {
     pub cache: GridCache<D>,
     cuts: u64,
     widenings: u64,
+}
+
+/// The fields the held passes write, kept to put back when a pass is
+/// run again.
+struct Outputs<const D: usize> {
+    scalars: [Vec<f64>; 9],
+    dvdt: Vec<SVector<f64, D>>,
+}
+
+impl<const D: usize> Outputs<D> {
+    fn of(p: &Particles<D>) -> Self {
+        Self {
+            scalars: [
+                p.h.clone(),
+                p.rho.clone(),
+                p.f.clone(),
+                p.div_v.clone(),
+                p.curl_v.clone(),
+                p.p.clone(),
+                p.c.clone(),
+                p.dthermal_dt.clone(),
+                p.v_sig.clone(),
+            ],
+            dvdt: p.dvdt.clone(),
+        }
+    }
+
+    fn restore(self, p: &mut Particles<D>) {
+        let [h, rho, f, div_v, curl_v, pr, c, dth, v_sig] = self.scalars;
+        (p.h, p.rho, p.f, p.div_v, p.curl_v) = (h, rho, f, div_v, curl_v);
+        (p.p, p.c, p.dthermal_dt, p.v_sig) = (pr, c, dth, v_sig);
+        p.dvdt = self.dvdt;
+    }
 }
 
 /// Words per particle record beyond the columns: order, x, v, m, h,
@@ -599,8 +632,9 @@ impl<const D: usize> Domain<D> {
     /// whole set's order becomes its new number there (the ranks' own
     /// particles are runs of dense cells, so a count of the ranks before
     /// and of the own particles before it), and the halo copies take
-    /// theirs from their owners ([`Domain::exchange`]). Every rank calls
-    /// it.
+    /// theirs from their owners (their numbers alone travel: call
+    /// [`Domain::exchange`] too after an update the copies have not seen).
+    /// Every rank calls it.
     ///
     /// # Errors
     /// The transport's failure.
@@ -637,7 +671,19 @@ impl<const D: usize> Domain<D> {
                 next += 1;
             }
         }
-        self.exchange(t)
+        // The copies' fields are unchanged: only their numbers travel.
+        let send: Vec<Vec<u64>> = self
+            .exports
+            .iter()
+            .map(|list| list.iter().map(|&k| self.order[k]).collect())
+            .collect();
+        let got = t.all_to_all(send)?;
+        for (q, numbers) in got.iter().enumerate() {
+            for (&o, &k) in numbers.iter().zip(&self.imports[q]) {
+                self.order[k] = o;
+            }
+        }
+        Ok(())
     }
 
     /// The largest drift of any particle since its halo width was set.
@@ -706,7 +752,9 @@ impl<const D: usize> Domain<D> {
     }
 
     /// Runs `pass` on the held particles (every rank at once; it is given
-    /// their places in the whole set's order too) and, when a
+    /// their places in the whole set's order too; it may write the fields
+    /// the held passes write: h, ρ, f, ∇·v, ∇×v, P, c, dv/dt, dthermal/dt
+    /// and v_sig) and, when a
     /// rank's halo proves too narrow for it ([`SphError::HaloTooNarrow`]),
     /// puts every rank's particles back as they were, widens the halo and
     /// runs it again, up to [`DomainConfig::max_widenings`] times. A
@@ -730,7 +778,7 @@ impl<const D: usize> Domain<D> {
         loop {
             let moved = self.moved(t)?;
             let covered: Vec<f64> = self.width.iter().map(|w| w - 2.0 * moved).collect();
-            let saved = self.particles.clone();
+            let saved = Outputs::of(&self.particles);
             let result = {
                 let mut link = Link(&mut *t);
                 let mut held = Held {
@@ -776,7 +824,7 @@ impl<const D: usize> Domain<D> {
                     )),
                 };
             }
-            self.particles = saved;
+            saved.restore(&mut self.particles);
             self.widen(t, shortfall)?;
         }
     }

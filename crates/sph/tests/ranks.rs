@@ -298,6 +298,7 @@ impl<const D: usize> Scenario<D> {
                 rec.snapshots.push(own(&dom));
             }
             Self::update(&mut dom.particles, self.dt);
+            dom.exchange(t).unwrap();
             dom.renumber(t).unwrap();
         }
         rec.cuts = dom.cuts();
