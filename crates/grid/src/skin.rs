@@ -259,7 +259,11 @@ impl<const D: usize> GridCache<D> {
     /// From then on the cache is pinned: [`GridCache::get`] and
     /// [`GridCache::get_wrapping`] answer with this grid while it is within
     /// its skin and, rather than build in a layout of their own, return
-    /// [`GridError::RebuildDue`] when it is not.
+    /// [`GridError::RebuildDue`] when it is not (after
+    /// [`GridCache::invalidate`] too, until the next `build_in`). The pin
+    /// is not part of [`GridCache::state`]: a cache restored with
+    /// [`GridCache::from_state`] builds in its own layout, so a distributed
+    /// run that restarts cuts its particles again.
     pub fn build_in(
         &mut self,
         layout: &crate::GridLayout<D>,
