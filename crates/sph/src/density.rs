@@ -224,7 +224,6 @@ pub fn compute_density_active<K: Kernel<D>, const D: usize>(
     cache: &mut GridCache<D>,
     active: &[usize],
 ) -> Result<DensityReport, SphError> {
-    crate::error::check_active(active, particles.len())?;
     crate::error::on_pool(|| {
         density_core(kernel, simbox, particles, config, cache, Some(active), None)
     })
@@ -261,9 +260,6 @@ pub fn compute_density_held<K: Kernel<D>, const D: usize>(
     active: Option<&[usize]>,
     held: &mut Held<'_>,
 ) -> Result<DensityReport, SphError> {
-    if let Some(a) = active {
-        crate::error::check_active(a, particles.len())?;
-    }
     crate::error::on_pool(|| {
         density_core(kernel, simbox, particles, config, cache, active, Some(held))
     })
@@ -315,6 +311,10 @@ fn density_core<K: Kernel<D>, const D: usize>(
     mut held: Option<&mut Held<'_>>,
 ) -> Result<DensityReport, SphError> {
     let n = particles.len();
+    // A subset makes no reduction: it may fail alone.
+    if let Some(a) = active {
+        crate::error::check_active(a, n)?;
+    }
     let every = crate::error::every_particle(active, n);
     // The pair-once sweep: on ranks only for every particle, as every rank
     // then takes it (its one reduction must be made by all).
@@ -335,8 +335,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
     let search = density_search_radii(kernel, simbox, &particles.h, skin);
     // On a rank: the first search of every own particle within its halo.
     if let Some(h) = &held {
-        if let Some(i) = (0..n).find(|&i| h.check_radius(i, search[i]).is_err()) {
-            let e = h.check_radius(i, search[i]).expect_err("found above");
+        if let Err(e) = h.check_radii(&search) {
             return Err(failed_before_sweep(&mut held, sweep, e));
         }
     }
@@ -364,8 +363,7 @@ fn density_core<K: Kernel<D>, const D: usize>(
             Some(h) => {
                 let local = view.as_ref().map(|v| v.pair_extent()).map_err(Clone::clone);
                 let (r, s) = h.agree_extent(local)?;
-                let own: Vec<bool> = h.halo.iter().map(|&x| !x).collect();
-                view?.with_pair_extent(r, s).with_marked(&own)?
+                view?.with_pair_extent(r, s).with_marked(&h.own_mask())?
             }
             None => view?,
         };
@@ -706,13 +704,7 @@ fn solve_one<K: Kernel<D>, const D: usize>(
     let gather = |buf: &mut Vec<Candidate<D>>, radius: f64| -> Result<(), SphError> {
         // On a rank, a search beyond the halo would miss neighbours.
         if let Some(c) = covered {
-            if radius > c || radius.is_nan() {
-                return Err(SphError::HaloTooNarrow {
-                    particle: i,
-                    radius,
-                    covered: c,
-                });
-            }
+            crate::ranks::within_halo(i, radius, c)?;
         }
         buf.clear();
         grid.gather_point(&p.x[i], radius, |j, dx, r| {

@@ -322,6 +322,16 @@ impl<const D: usize> Domain<D> {
         }
     }
 
+    /// Holds the own particles only (their records kept as they are).
+    fn drop_halo(&mut self) {
+        let stride = self.stride();
+        let mut words = Vec::with_capacity(self.owned() * stride);
+        for k in (0..self.halo.len()).filter(|&k| !self.halo[k]) {
+            self.record(k, &mut words);
+        }
+        self.hold(words.chunks(stride).map(|r| (r.to_vec(), false)).collect());
+    }
+
     /// Words per record.
     fn stride(&self) -> usize {
         record_words(D) + self.columns.len()
@@ -500,15 +510,8 @@ impl<const D: usize> Domain<D> {
     ) -> Result<(), SphError> {
         let ranks = t.ranks();
         // Own particles only, wrapped.
-        let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
+        self.drop_halo();
         let stride = self.stride();
-        let mut mine = Vec::with_capacity(own.len() * stride);
-        for &k in &own {
-            self.record(k, &mut mine);
-        }
-        let mut records: Vec<(Vec<u64>, bool)> =
-            mine.chunks(stride).map(|r| (r.to_vec(), false)).collect();
-        self.hold(std::mem::take(&mut records));
         for x in &mut self.particles.x {
             self.simbox.wrap(x);
         }
@@ -614,13 +617,13 @@ impl<const D: usize> Domain<D> {
             .collect();
         let got = t.all_to_all(send)?;
         for (q, words) in got.iter().enumerate() {
-            let slots = self.imports[q].clone();
-            for (r, k) in words.chunks(stride).zip(slots) {
-                // The copy keeps its own record of the cut position.
-                let x_cut = self.x_cut[k];
+            // The owner's record holds the copy's cut position too: both
+            // were set from the same position at the cut.
+            let slots = std::mem::take(&mut self.imports[q]);
+            for (r, &k) in words.chunks(stride).zip(&slots) {
                 self.put(k, r);
-                self.x_cut[k] = x_cut;
             }
+            self.imports[q] = slots;
         }
         Ok(())
     }
@@ -725,13 +728,7 @@ impl<const D: usize> Domain<D> {
             *w = ((*w - 2.0 * moved) * 1.25 * grow[0].max(1.0)).min(cap);
         }
         // Own particles only, then the new halo.
-        let own: Vec<usize> = (0..self.halo.len()).filter(|&k| !self.halo[k]).collect();
-        let stride = self.stride();
-        let mut mine = Vec::with_capacity(own.len() * stride);
-        for &k in &own {
-            self.record(k, &mut mine);
-        }
-        self.hold(mine.chunks(stride).map(|r| (r.to_vec(), false)).collect());
+        self.drop_halo();
         let mut x = self.particles.x.clone();
         for xi in &mut x {
             self.simbox.wrap(xi);

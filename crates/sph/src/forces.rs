@@ -241,7 +241,6 @@ pub fn compute_forces_active<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     cache: &mut GridCache<D>,
     active: &[usize],
 ) -> Result<ForceReport, SphError> {
-    crate::error::check_active(active, particles.len())?;
     crate::error::on_pool(|| {
         forces_core(
             kernel,
@@ -286,9 +285,6 @@ pub fn compute_forces_held<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     active: Option<&[usize]>,
     held: &mut Held<'_>,
 ) -> Result<ForceReport, SphError> {
-    if let Some(a) = active {
-        crate::error::check_active(a, particles.len())?;
-    }
     crate::error::on_pool(|| {
         forces_core(
             kernel,
@@ -317,6 +313,10 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
     mut held: Option<&mut Held<'_>>,
 ) -> Result<ForceReport, SphError> {
     let n = particles.len();
+    // A subset makes no reduction: it may fail alone.
+    if let Some(a) = active {
+        crate::error::check_active(a, n)?;
+    }
     let every = crate::error::every_particle(active, n);
     // The pair-once sweep, whose one reduction every rank makes: on ranks
     // for every particle (`active` = None).
@@ -392,8 +392,7 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         .collect();
     // On a rank: every own particle's support within its halo.
     if let Some(h) = &held {
-        if let Some(i) = (0..n).find(|&i| h.check_radius(i, radii[i]).is_err()) {
-            let e = h.check_radius(i, radii[i]).expect_err("found above");
+        if let Err(e) = h.check_radii(&radii) {
             return Err(failed_before_sweep(&mut held, sweep, e));
         }
     }
@@ -405,8 +404,7 @@ fn forces_core<K: Kernel<D>, T: PairTerm<D>, const D: usize>(
         Some(h) if sweep => {
             let local = grid.as_ref().map(|v| v.pair_extent()).map_err(Clone::clone);
             let (r, s) = h.agree_extent(local)?;
-            let own: Vec<bool> = h.halo.iter().map(|&x| !x).collect();
-            grid?.with_pair_extent(r, s).with_marked(&own)?
+            grid?.with_pair_extent(r, s).with_marked(&h.own_mask())?
         }
         _ => grid?,
     };

@@ -99,16 +99,33 @@ impl Held<'_> {
     }
 
     /// An own particle's search radius checked against the halo.
-    pub(crate) fn check_radius(&self, i: usize, radius: f64) -> Result<(), SphError> {
-        if self.owns(i) && (radius > self.covered[i] || radius.is_nan()) {
-            return Err(SphError::HaloTooNarrow {
-                particle: i,
-                radius,
-                covered: self.covered[i],
-            });
-        }
-        Ok(())
+    /// Every own particle's search radius (`radii`) checked against the
+    /// halo: the first one beyond it.
+    pub(crate) fn check_radii(&self, radii: &[f64]) -> Result<(), SphError> {
+        (0..radii.len())
+            .filter(|&i| self.owns(i))
+            .try_for_each(|i| within_halo(i, radii[i], self.covered[i]))
     }
+
+    /// Which particles are the rank's own (for [`Pruned::with_marked`]).
+    ///
+    /// [`Pruned::with_marked`]: hydrokit_grid::Pruned::with_marked
+    pub(crate) fn own_mask(&self) -> Vec<bool> {
+        self.halo.iter().map(|&h| !h).collect()
+    }
+}
+
+/// Own particle `i`'s search to `radius` checked against the radius
+/// `covered` within which its rank holds every particle.
+pub(crate) fn within_halo(i: usize, radius: f64, covered: f64) -> Result<(), SphError> {
+    if radius > covered || radius.is_nan() {
+        return Err(SphError::HaloTooNarrow {
+            particle: i,
+            radius,
+            covered,
+        });
+    }
+    Ok(())
 }
 
 /// `e`, after the pass's one reduction when the ranks make it (`sweep`),
