@@ -156,7 +156,7 @@ fn main() -> ExitCode {
         density.first_pass = step % 2 == 0;
         compute_density_cached(&k, &b, &mut one, &density, &mut cache).expect("density");
         let held = dom.prepare(&mut t, &search).and_then(|_| {
-            dom.attempt(&mut t, |_, p, c, held| {
+            dom.attempt(&mut t, |_, _, p, c, held| {
                 compute_density_held(&k, &b, p, &density, c, None, held)
             })
         });
@@ -167,7 +167,7 @@ fn main() -> ExitCode {
         check(&dom, &one, &format!("step {step}: density"), &mut t);
         compute_forces_cached(&k, &b, &eos, &mut one, &(), &mut cache).expect("forces");
         let held = dom.prepare(&mut t, &supports).and_then(|_| {
-            dom.attempt(&mut t, |_, p, c, held| {
+            dom.attempt(&mut t, |_, _, p, c, held| {
                 compute_forces_held(&k, &b, &eos, p, &(), c, None, held)
             })
         });

@@ -134,6 +134,10 @@ pub struct Domain<const D: usize> {
     pub cache: GridCache<D>,
     cuts: u64,
     widenings: u64,
+    /// Cuts made by [`Domain::prepare`]: where one process rebuilds.
+    rebuilds: u64,
+    /// Reuses counted by the grids replaced so far.
+    reuses_before: u64,
 }
 
 /// The fields the held passes write, kept to put back when a pass is
@@ -216,12 +220,25 @@ impl<const D: usize> Domain<D> {
             cache,
             cuts: 0,
             widenings: 0,
+            rebuilds: 0,
+            reuses_before: 0,
         })
     }
 
     /// Cuts made so far.
     pub fn cuts(&self) -> u64 {
         self.cuts
+    }
+
+    /// The neighbour-grid builds and reuses one process counts over the
+    /// same passes since this domain was made: a cut by
+    /// [`Domain::prepare`] is a build (the pass after it, which reuses the
+    /// new grid here, is the one-process call that built it), and every
+    /// other call of a grid a reuse. Cuts made otherwise (the first,
+    /// widenings, [`Domain::cut_as_built`]) are not one-process builds.
+    pub fn grid_counts(&self) -> (u64, u64) {
+        let reuses = self.reuses_before + self.cache.reuses();
+        (self.rebuilds, reuses.saturating_sub(self.rebuilds))
     }
 
     /// Halo widenings made so far.
@@ -508,27 +525,94 @@ impl<const D: usize> Domain<D> {
         t: &mut dyn Transport,
         radii: &dyn Fn(&[f64]) -> Vec<f64>,
     ) -> Result<(), SphError> {
-        let ranks = t.ranks();
         // Own particles only, wrapped.
         self.drop_halo();
-        let stride = self.stride();
         for x in &mut self.particles.x {
             self.simbox.wrap(x);
         }
         // The layout of every rank's particles together, as the
         // one-process cache builds for these radii.
-        let skin = self.config.skin;
         let r = radii(&self.particles.h);
-        let summary = GridSummary::of(&self.simbox, &self.particles.x, &r, skin);
+        let summary = GridSummary::of(&self.simbox, &self.particles.x, &r, self.config.skin);
         let layout = merged_layout(t, &self.simbox, summary.map_err(SphError::from))?;
-        // The cut: equal counts along the grid's dense cells, so that each
-        // cell, and so a run of the whole set's cell order, is one rank's.
-        let keys: Vec<u64> = self
-            .particles
-            .x
-            .iter()
-            .map(|x| layout.cell_keys(x).0 as u64)
+        let x = self.particles.x.clone();
+        self.migrate(t, &layout, &x)?;
+        self.take_fresh_halo(t)?;
+        // The grid in that layout.
+        let r = radii(&self.particles.h);
+        self.fresh_grid(&layout, None, &r)?;
+        self.cuts += 1;
+        Ok(())
+    }
+
+    /// The first cut of a run that goes on from one process's state (its
+    /// particles scattered, or a checkpoint resumed): the grid is built
+    /// where that process's grid was, at `x_built` with search radii
+    /// `r_built` (the own particles' positions and radii at its last build,
+    /// [`GridCache::state`]), so its cells, its order and its reuse until
+    /// the next rebuild are that grid's. The particles keep their current
+    /// positions (one process wraps them only at a build). Otherwise as
+    /// [`Domain::cut`].
+    ///
+    /// # Errors
+    /// As [`Domain::cut`]; build inputs of the wrong length
+    /// ([`SphError::LengthMismatch`], on every rank).
+    pub fn cut_as_built(
+        &mut self,
+        t: &mut dyn Transport,
+        x_built: &[SVector<f64, D>],
+        r_built: &[f64],
+    ) -> Result<(), SphError> {
+        self.drop_halo();
+        let n = self.particles.len();
+        // A rank whose inputs do not fit still joins the collectives.
+        let summary = if x_built.len() != n || r_built.len() != n {
+            let got = if x_built.len() != n {
+                x_built.len()
+            } else {
+                r_built.len()
+            };
+            Err(SphError::LengthMismatch {
+                field: "the positions and radii of the build",
+                got,
+                expected: n,
+            })
+        } else {
+            GridSummary::of(&self.simbox, x_built, r_built, self.config.skin)
+                .map_err(SphError::from)
+        };
+        let layout = merged_layout(t, &self.simbox, summary)?;
+        // The build's positions and radii travel as columns.
+        let extra = self.columns.len();
+        for a in 0..D {
+            self.columns.push(x_built.iter().map(|x| x[a]).collect());
+        }
+        self.columns.push(r_built.to_vec());
+        self.migrate(t, &layout, x_built)?;
+        self.take_fresh_halo(t)?;
+        let r = self.columns.pop().expect("pushed above");
+        let x_cols: Vec<Vec<f64>> = self.columns.drain(extra..).collect();
+        let mut x: Vec<SVector<f64, D>> = (0..self.particles.len())
+            .map(|k| SVector::from_fn(|a, _| x_cols[a][k]))
             .collect();
+        self.fresh_grid(&layout, Some(&mut x), &r)?;
+        self.cuts += 1;
+        Ok(())
+    }
+
+    /// Sends every own particle to the rank of its dense cell (at `at`, one
+    /// position per own particle) in `layout`: equal counts along the
+    /// grid's dense cells, so that each cell, and so a run of the whole
+    /// set's cell order, is one rank's.
+    fn migrate(
+        &mut self,
+        t: &mut dyn Transport,
+        layout: &GridLayout<D>,
+        at: &[SVector<f64, D>],
+    ) -> Result<(), SphError> {
+        let ranks = t.ranks();
+        let stride = self.stride();
+        let keys: Vec<u64> = at.iter().map(|x| layout.cell_keys(x).0 as u64).collect();
         let mut counts = std::collections::BTreeMap::new();
         for &k in &keys {
             *counts.entry(k).or_insert(0u64) += 1;
@@ -553,8 +637,14 @@ impl<const D: usize> Domain<D> {
             .flat_map(|words| words.chunks(stride).map(|r| (r.to_vec(), false)))
             .collect();
         self.hold(records);
-        // Halo widths, then the halo.
-        let (support, halo) = (self.config.support, self.config.halo);
+        Ok(())
+    }
+
+    /// The own particles' halo widths from their h ([`DomainConfig::halo`]
+    /// supports plus twice the skin), then the halo at their positions
+    /// (wrapped), and the cut positions.
+    fn take_fresh_halo(&mut self, t: &mut dyn Transport) -> Result<(), SphError> {
+        let (support, halo, skin) = (self.config.support, self.config.halo, self.config.skin);
         let cap = self.width_cap();
         self.width = self
             .particles
@@ -562,16 +652,32 @@ impl<const D: usize> Domain<D> {
             .iter()
             .map(|h| (halo * support * h + 2.0 * skin).min(cap))
             .collect();
-        let x = self.particles.x.clone();
+        let mut x = self.particles.x.clone();
+        for xi in &mut x {
+            self.simbox.wrap(xi);
+        }
         let exports = self.exports_for(t, &x)?;
         self.take_halo(t, exports)?;
         self.x_cut = self.particles.x.clone();
-        // The grid in that layout.
-        let r = radii(&self.particles.h);
-        self.cache = GridCache::new(skin)?;
-        self.cache
-            .build_in(&layout, &self.simbox, &mut self.particles.x, &r)?;
-        self.cuts += 1;
+        Ok(())
+    }
+
+    /// A new grid of the held particles in `layout`, binned at `x` (the
+    /// held positions when `None`) with search radii `r`; the replaced
+    /// grid's reuses stay counted ([`Domain::grid_counts`]).
+    fn fresh_grid(
+        &mut self,
+        layout: &GridLayout<D>,
+        x: Option<&mut [SVector<f64, D>]>,
+        r: &[f64],
+    ) -> Result<(), SphError> {
+        self.reuses_before += self.cache.reuses();
+        self.cache = GridCache::new(self.config.skin)?;
+        let x = match x {
+            Some(x) => x,
+            None => &mut self.particles.x[..],
+        };
+        self.cache.build_in(layout, &self.simbox, x, r)?;
         Ok(())
     }
 
@@ -595,6 +701,7 @@ impl<const D: usize> Domain<D> {
             return Ok(false);
         }
         self.cut(t, radii)?;
+        self.rebuilds += 1;
         Ok(true)
     }
 
@@ -741,15 +848,15 @@ impl<const D: usize> Domain<D> {
         let mut x_build: Vec<SVector<f64, D>> = (0..self.particles.len())
             .map(|k| SVector::from_fn(|a, _| x_cols[a][k]))
             .collect();
-        self.cache = GridCache::new(self.config.skin)?;
-        self.cache
-            .build_in(&layout, &self.simbox, &mut x_build, &r_build)?;
+        self.fresh_grid(&layout, Some(&mut x_build), &r_build)?;
         self.widenings += 1;
         Ok(())
     }
 
     /// Runs `pass` on the held particles (every rank at once; it is given
-    /// their places in the whole set's order too; it may write the fields
+    /// their places in the whole set's order and the caller's columns too,
+    /// which a pass run again after a widening must read its per-particle
+    /// inputs from, as the held particles are then others; it may write the fields
     /// the held passes write: h, ρ, f, ∇·v, ∇×v, P, c, dv/dt, dthermal/dt
     /// and v_sig) and, when a
     /// rank's halo proves too narrow for it ([`SphError::HaloTooNarrow`]),
@@ -766,6 +873,7 @@ impl<const D: usize> Domain<D> {
         t: &mut dyn Transport,
         mut pass: impl FnMut(
             &[u64],
+            &[Vec<f64>],
             &mut Particles<D>,
             &mut GridCache<D>,
             &mut Held<'_>,
@@ -783,7 +891,13 @@ impl<const D: usize> Domain<D> {
                     covered: &covered,
                     ranks: &mut link,
                 };
-                pass(&self.order, &mut self.particles, &mut self.cache, &mut held)
+                pass(
+                    &self.order,
+                    &self.columns,
+                    &mut self.particles,
+                    &mut self.cache,
+                    &mut held,
+                )
             };
             // Every rank's outcome: 0 done, 1 halo too narrow (with the
             // shortfall), 2 failed.

@@ -2,7 +2,7 @@
 //! each rank's own particles the one-process passes' bits.
 //!
 //! The ranks are threads of this process, each with a rayon pool of its
-//! own, joined by a [`Transport`] of shared mailboxes and a barrier. Each
+//! own, joined by shared mailboxes ([`hydrokit_sph::on_local_ranks`]). Each
 //! rank holds a [`Domain`]: cut along the Morton curve, with the halo the
 //! others export to it, its grid pinned to the whole set's layout and cut
 //! again when the largest excess over the ranks passes the skin, its halo
@@ -13,88 +13,20 @@
 //! dthermal/dt, v_sig and x are compared bit for bit with one process's,
 //! and the reports' counts summed over the ranks with its counts.
 
-mod common;
-
-use std::sync::{Arc, Barrier, Mutex};
-
-use hydrokit_grid::{GridCache, SimBox};
+use hydrokit_grid::{GridBuild, GridCache, SimBox};
 use hydrokit_kernel::{CubicSpline, Kernel};
 use hydrokit_sph::{
     compute_density_active, compute_density_cached, compute_density_held, compute_forces_active,
-    compute_forces_cached, compute_forces_held, density_search_radii, sum_over_ranks,
-    DensityConfig, Domain, DomainConfig, Eos, Formulation, Particles, SphError, Transport,
+    compute_forces_cached, compute_forces_held, density_search_radii, on_local_ranks,
+    sum_over_ranks, DensityConfig, Domain, DomainConfig, Eos, Formulation, LocalTransport,
+    Particles, SphError, Transport,
 };
 use nalgebra::SVector;
 
-/// What the rank threads share: one mailbox per (sender, receiver) and the
-/// barrier they meet at.
-struct Mailboxes {
-    slots: Mutex<Vec<Vec<Vec<u64>>>>,
-    barrier: Barrier,
-}
-
-/// A rank's end of the mailboxes.
-struct Threads {
-    rank: usize,
-    ranks: usize,
-    shared: Arc<Mailboxes>,
-}
-
-impl Transport for Threads {
-    fn rank(&self) -> usize {
-        self.rank
-    }
-    fn ranks(&self) -> usize {
-        self.ranks
-    }
-    fn all_gather(&mut self, mine: &[u64]) -> Result<Vec<Vec<u64>>, SphError> {
-        self.all_to_all(vec![mine.to_vec(); self.ranks])
-    }
-    fn all_to_all(&mut self, send: Vec<Vec<u64>>) -> Result<Vec<Vec<u64>>, SphError> {
-        {
-            let mut s = self.shared.slots.lock().unwrap();
-            for (to, words) in send.into_iter().enumerate() {
-                s[self.rank * self.ranks + to] = vec![words];
-            }
-        }
-        self.shared.barrier.wait();
-        let got = {
-            let s = self.shared.slots.lock().unwrap();
-            (0..self.ranks)
-                .map(|from| s[from * self.ranks + self.rank][0].clone())
-                .collect()
-        };
-        self.shared.barrier.wait();
-        Ok(got)
-    }
-}
-
 /// `f(q, transport)` on `ranks` threads at once, each with a one-thread
-/// pool and its end of shared mailboxes; the results in rank order.
-fn on_ranks<T: Send>(ranks: usize, f: impl Fn(usize, &mut Threads) -> T + Sync) -> Vec<T> {
-    let shared = Arc::new(Mailboxes {
-        slots: Mutex::new(vec![Vec::new(); ranks * ranks]),
-        barrier: Barrier::new(ranks),
-    });
-    let f = &f;
-    std::thread::scope(|s| {
-        let jobs: Vec<_> = (0..ranks)
-            .map(|q| {
-                let shared = Arc::clone(&shared);
-                s.spawn(move || {
-                    common::on_threads(1, || {
-                        let mut t = Threads {
-                            rank: q,
-                            ranks,
-                            shared,
-                        };
-                        f(q, &mut t)
-                    })
-                })
-            })
-            .collect();
-        jobs.into_iter().map(|j| j.join().unwrap()).collect()
-    })
+/// pool; the results in rank order.
+fn on_ranks<T: Send>(ranks: usize, f: impl Fn(usize, &mut LocalTransport) -> T + Sync) -> Vec<T> {
+    on_local_ranks(ranks, 1, f).unwrap()
 }
 
 /// Every own particle's compared fields after one pass: (order, bits).
@@ -121,11 +53,16 @@ const NAMES: [&str; 7] = ["h", "rho", "f", "div_v", "curl_v", "dthermal_dt", "v_
 /// One process's run or one rank's: after every pass, the snapshot of its
 /// (own) particles and the pass's counts (iterations, converged at the
 /// start, interactions), summed over the ranks.
-struct Record {
+struct Record<const D: usize> {
     snapshots: Vec<Snapshot>,
     counts: Vec<[u64; 3]>,
     cuts: u64,
     widenings: u64,
+    /// One process: its particles, grid build and passes made after
+    /// [`Scenario::capture`] steps.
+    start: Option<(Particles<D>, GridBuild<D>, usize)>,
+    /// Grid builds and reuses (one process: after the capture).
+    grid: (u64, u64),
 }
 
 /// The scenario: `steps` steps of density (with the first-pass sweep on
@@ -138,6 +75,10 @@ struct Scenario<const D: usize> {
     steps: usize,
     dt: f64,
     skin: f64,
+    /// The ranks start after this many one-process steps, from its
+    /// particles and the inputs of its last grid build
+    /// ([`Domain::cut_as_built`]); 0: from the start, with a cut.
+    capture: usize,
 }
 
 impl<const D: usize> Scenario<D> {
@@ -160,7 +101,7 @@ impl<const D: usize> Scenario<D> {
     }
 
     /// The one-process run.
-    fn one(&self, mut p: Particles<D>) -> Record {
+    fn one(&self, mut p: Particles<D>) -> Record<D> {
         let (k, b) = (CubicSpline, self.simbox);
         let eos = Eos::adiabatic(5.0 / 3.0).unwrap();
         let mut cache = GridCache::new(self.skin(&p)).unwrap();
@@ -172,8 +113,16 @@ impl<const D: usize> Scenario<D> {
             counts: Vec::new(),
             cuts: 0,
             widenings: 0,
+            start: None,
+            grid: (0, 0),
         };
+        let mut at_capture = (0, 0);
         for step in 0..self.steps {
+            if step == self.capture && step > 0 {
+                let built = cache.state().built.unwrap();
+                rec.start = Some((p.clone(), built, rec.snapshots.len()));
+                at_capture = (cache.builds(), cache.reuses());
+            }
             let config = Self::config(step);
             let d = compute_density_cached(&k, &b, &mut p, &config, &mut cache).unwrap();
             rec.counts
@@ -204,12 +153,22 @@ impl<const D: usize> Scenario<D> {
                 p.permute(&perm).unwrap();
             }
         }
+        rec.grid = (cache.builds() - at_capture.0, cache.reuses() - at_capture.1);
         rec
     }
 
     /// One rank's run of the same, starting from the particles of `p`
     /// numbered `mine`, with first halo widths of `halo` supports.
-    fn rank(&self, p: &Particles<D>, mine: Vec<usize>, halo: f64, t: &mut dyn Transport) -> Record {
+    /// With [`Scenario::capture`] > 0, `p` and `built` are one process's
+    /// particles and grid build after the captured steps.
+    fn rank(
+        &self,
+        p: &Particles<D>,
+        built: Option<&GridBuild<D>>,
+        mine: Vec<usize>,
+        halo: f64,
+        t: &mut dyn Transport,
+    ) -> Record<D> {
         let (k, b) = (CubicSpline, self.simbox);
         let eos = Eos::adiabatic(5.0 / 3.0).unwrap();
         let skin = self.skin(p);
@@ -228,7 +187,14 @@ impl<const D: usize> Scenario<D> {
                 .map(|h| <CubicSpline as Kernel<D>>::SUPPORT * h)
                 .collect()
         };
-        dom.cut(t, &search).unwrap();
+        match built {
+            None => dom.cut(t, &search).unwrap(),
+            Some(b) => {
+                let x: Vec<_> = mine.iter().map(|&i| b.positions[i]).collect();
+                let r: Vec<_> = mine.iter().map(|&i| b.radii[i]).collect();
+                dom.cut_as_built(t, &x, &r).unwrap();
+            }
+        }
         let own = |dom: &Domain<D>| -> Snapshot {
             (0..dom.particles.len())
                 .filter(|&i| !dom.halo[i])
@@ -240,17 +206,19 @@ impl<const D: usize> Scenario<D> {
             counts: Vec::new(),
             cuts: 0,
             widenings: 0,
+            start: None,
+            grid: (0, 0),
         };
         let summed = |t: &mut dyn Transport, c: [u64; 3]| {
             let mut c = c;
             sum_over_ranks(t, &mut c).unwrap();
             c
         };
-        for step in 0..self.steps {
+        for step in self.capture..self.steps {
             let config = Self::config(step);
             dom.prepare(t, &search).unwrap();
             let d = dom
-                .attempt(t, |_, p, c, held| {
+                .attempt(t, |_, _, p, c, held| {
                     compute_density_held(&k, &b, p, &config, c, None, held)
                 })
                 .unwrap();
@@ -263,7 +231,7 @@ impl<const D: usize> Scenario<D> {
             if step % 3 == 2 {
                 dom.prepare(t, &search).unwrap();
                 let d = dom
-                    .attempt(t, |order, p, c, held| {
+                    .attempt(t, |order, _, p, c, held| {
                         // The subset: every third particle by its number.
                         let active: Vec<usize> =
                             (0..order.len()).filter(|&i| order[i] % 3 == 0).collect();
@@ -279,7 +247,7 @@ impl<const D: usize> Scenario<D> {
             }
             dom.prepare(t, &support).unwrap();
             let f = dom
-                .attempt(t, |_, p, c, held| {
+                .attempt(t, |_, _, p, c, held| {
                     compute_forces_held(&k, &b, &eos, p, &(), c, None, held)
                 })
                 .unwrap();
@@ -288,7 +256,7 @@ impl<const D: usize> Scenario<D> {
             if step % 3 == 2 {
                 dom.prepare(t, &support).unwrap();
                 let f = dom
-                    .attempt(t, |order, p, c, held| {
+                    .attempt(t, |order, _, p, c, held| {
                         let active: Vec<usize> =
                             (0..order.len()).filter(|&i| order[i] % 3 == 1).collect();
                         compute_forces_held(&k, &b, &eos, p, &(), c, Some(&active), held)
@@ -303,6 +271,7 @@ impl<const D: usize> Scenario<D> {
         }
         rec.cuts = dom.cuts();
         rec.widenings = dom.widenings();
+        rec.grid = dom.grid_counts();
         rec
     }
 }
@@ -322,6 +291,8 @@ fn pick<const D: usize>(p: &Particles<D>, which: &[usize]) -> Particles<D> {
     .unwrap();
     q.rho = f(&p.rho);
     q.f = f(&p.f);
+    (q.p, q.c, q.div_v, q.curl_v) = (f(&p.p), f(&p.c), f(&p.div_v), f(&p.curl_v));
+    (q.dthermal_dt, q.v_sig, q.dvdt) = (f(&p.dthermal_dt), f(&p.v_sig), fv(&p.dvdt));
     q
 }
 
@@ -336,19 +307,24 @@ fn compare<const D: usize>(
 ) -> (u64, u64) {
     let n = p.len();
     let one = scenario.one(p.clone());
-    let records: Vec<Record> = on_ranks(ranks, |q, t| {
+    let (p, built, skip) = match &one.start {
+        Some((p, b, skip)) => (p.clone(), Some(b), *skip),
+        None => (p, None, 0),
+    };
+    let records: Vec<Record<D>> = on_ranks(ranks, |q, t| {
         let mine = (q..n).step_by(ranks).collect();
-        scenario.rank(&p, mine, halo, t)
+        scenario.rank(&p, built, mine, halo, t)
     });
-    for (pass, whole) in one.snapshots.iter().enumerate() {
+    for (pass, whole) in one.snapshots.iter().enumerate().skip(skip) {
+        let at = pass - skip;
         let what = format!("{D}-D, {ranks} ranks, pass {pass}");
         let mut seen = vec![0; n];
         for (q, rec) in records.iter().enumerate() {
             assert_eq!(
-                rec.counts[pass], one.counts[pass],
+                rec.counts[at], one.counts[pass],
                 "{what}: counts (rank {q})"
             );
-            for (order, bits) in &rec.snapshots[pass] {
+            for (order, bits) in &rec.snapshots[at] {
                 let i = *order as usize;
                 seen[i] += 1;
                 for (c, (a, b)) in bits.iter().zip(&whole[i].1).enumerate() {
@@ -374,8 +350,17 @@ fn compare<const D: usize>(
     }
     assert_eq!(
         records.iter().map(|r| r.snapshots.len()).max(),
-        Some(one.snapshots.len())
+        Some(one.snapshots.len() - skip)
     );
+    if skip > 0 {
+        // From a capture the ranks rebuild and reuse where one process does.
+        for (q, rec) in records.iter().enumerate() {
+            assert_eq!(
+                rec.grid, one.grid,
+                "{D}-D, {ranks} ranks: rank {q}'s grid counts"
+            );
+        }
+    }
     (records[0].cuts, records[0].widenings)
 }
 
@@ -433,6 +418,7 @@ fn ranks_give_their_particles_the_one_process_bits_2d() {
         steps: 10,
         dt: 0.006,
         skin: 0.3,
+        capture: 0,
     };
     for ranks in [2, 3, 4] {
         let (cuts, _) = compare(scenario, cloud::<2>(24, ranks as u64), ranks, 1.3);
@@ -451,8 +437,35 @@ fn ranks_give_their_particles_the_one_process_bits_2d() {
         steps: 3,
         dt: 0.002,
         skin: 0.3,
+        capture: 0,
     };
     compare(short, cloud_with::<2>(48, 11, 16.0), 4, 1.3);
+}
+
+#[test]
+fn ranks_go_on_from_one_process_state_with_its_grid() {
+    // One process runs the first steps (its grid built and reused, h
+    // grown since the build); the ranks take its particles and the inputs
+    // of its last build, and every later pass, rebuild and reuse matches.
+    let simbox = SimBox::<2>::periodic([0.0; 2], [1.0; 2]).unwrap();
+    for (capture, ranks) in [(1, 2), (3, 3), (4, 4)] {
+        let scenario = Scenario {
+            simbox,
+            steps: 10,
+            dt: 0.006,
+            skin: 0.3,
+            capture,
+        };
+        compare(scenario, cloud::<2>(24, 5), ranks, 1.3);
+    }
+    let cube = Scenario {
+        simbox: SimBox::<3>::periodic([0.0; 3], [1.0; 3]).unwrap(),
+        steps: 4,
+        dt: 0.008,
+        skin: 0.3,
+        capture: 2,
+    };
+    compare(cube, cloud::<3>(10, 9), 3, 1.3);
 }
 
 #[test]
@@ -485,6 +498,7 @@ fn ranks_give_their_particles_the_one_process_bits_1d_and_3d() {
         steps: 8,
         dt: 5e-4,
         skin: 0.02,
+        capture: 0,
     };
     let (cuts, widenings) = compare(line, p, 3, 1.0);
     assert!(widenings >= 1, "the 1-D halo was never widened");
@@ -496,6 +510,7 @@ fn ranks_give_their_particles_the_one_process_bits_1d_and_3d() {
         steps: 6,
         dt: 0.008,
         skin: 0.3,
+        capture: 0,
     };
     for ranks in [2, 4] {
         compare(cube, cloud::<3>(12, 7 + ranks as u64), ranks, 1.3);
@@ -525,6 +540,7 @@ fn a_failure_on_one_rank_ends_the_pass_on_every_rank() {
         steps: 1,
         dt: 0.0,
         skin: 0.3,
+        capture: 0,
     };
     let skin = scenario.skin(&p);
     let both: Vec<(SphError, SphError)> = on_ranks(ranks, |q, t| {
@@ -545,7 +561,7 @@ fn a_failure_on_one_rank_ends_the_pass_on_every_rank() {
         }
         let config = Scenario::<2>::config(0);
         let pass = dom
-            .attempt(t, |_, p, c, held| {
+            .attempt(t, |_, _, p, c, held| {
                 compute_density_held(&CubicSpline, &simbox, p, &config, c, None, held)
             })
             .unwrap_err();
