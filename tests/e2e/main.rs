@@ -19,5 +19,6 @@ mod pressure_energy;
 mod scenes;
 #[cfg(unix)]
 mod signal;
+mod sph_ranks;
 mod sphenix;
 mod threads;

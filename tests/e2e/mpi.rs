@@ -4,8 +4,7 @@
 //! distributed is refused with its reason; a killed rank ends the run.
 //! Needs Open MPI's `mpirun` on PATH (`.ci/run` installs it).
 
-use crate::common::{cli, fresh_dir, Launch};
-use std::collections::BTreeMap;
+use crate::common::{assert_same_files, cli, files, fresh_dir, Launch};
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -65,51 +64,6 @@ fn ok(out: &Output, what: &str) {
         String::from_utf8_lossy(&out.stderr),
         String::from_utf8_lossy(&out.stdout)
     );
-}
-
-/// Every file a run wrote, by name; the summary without its wall-clock
-/// figures (the one thing two runs never share).
-fn files(dir: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let path = entry.unwrap().path();
-        let name = path.file_name().unwrap().to_string_lossy().into_owned();
-        let bytes = std::fs::read(&path).unwrap();
-        let bytes = if name == "summary.json" {
-            let mut v: serde_json::Value = serde_json::from_slice(&bytes).unwrap();
-            strip_wall(&mut v);
-            serde_json::to_vec_pretty(&v).unwrap()
-        } else {
-            bytes
-        };
-        out.insert(name, bytes);
-    }
-    out
-}
-
-fn strip_wall(v: &mut serde_json::Value) {
-    match v {
-        serde_json::Value::Object(m) => {
-            m.retain(|k, _| !k.contains("wall") && k != "updates_per_second");
-            for x in m.values_mut() {
-                strip_wall(x);
-            }
-        }
-        serde_json::Value::Array(a) => a.iter_mut().for_each(strip_wall),
-        _ => {}
-    }
-}
-
-fn assert_same_files(a: &Path, b: &Path, what: &str) {
-    let (fa, fb) = (files(a), files(b));
-    assert_eq!(
-        fa.keys().collect::<Vec<_>>(),
-        fb.keys().collect::<Vec<_>>(),
-        "{what}: different files"
-    );
-    for (name, bytes) in &fa {
-        assert!(bytes == &fb[name], "{what}: {name} differs from one rank's");
-    }
 }
 
 /// Each case: a scene and the `--set`s that keep it quick.
@@ -208,16 +162,83 @@ fn a_checkpoint_from_three_ranks_resumes_on_two() {
 }
 
 #[test]
-fn sph_on_two_ranks_is_refused_with_the_reason() {
-    let out = mpirun(2, &["run", "sod", "--quiet", "--max-steps", "1"]);
+fn sph_with_block_timesteps_on_two_ranks_is_refused_with_the_reason() {
+    let out = mpirun(
+        2,
+        &[
+            "run",
+            "sedov",
+            "--quiet",
+            "--max-steps",
+            "1",
+            "--set",
+            "numerics.block_timesteps=true",
+        ],
+    );
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("SPH runs on one rank only"), "{err}");
-    assert_eq!(
-        err.matches("SPH runs on one rank only").count(),
-        1,
-        "reported once: {err}"
+    let why = "SPH with block timesteps (numerics.block_timesteps) runs on one rank only";
+    assert!(err.contains(why), "{err}");
+    assert_eq!(err.matches(why).count(), 1, "reported once: {err}");
+}
+
+/// SPH scenes over MPI: the files of one rank, to the byte, on 2, 3 and 4
+/// ranks (the thread-rank tests of `sph_ranks.rs` cover more cases).
+#[test]
+fn sph_on_two_three_and_four_ranks_writes_the_one_rank_files() {
+    let cases: &[(&str, &[&str])] = &[
+        ("sod", &["output.snapshots=2"]),
+        ("sedov-3d", &["initial.resolution=12", "t_end=0.004"]),
+        ("kelvin-helmholtz", &["initial.resolution=32", "t_end=0.04"]),
+    ];
+    for (k, (scene, sets)) in cases.iter().enumerate() {
+        let one = fresh_dir("mpi-sph", &format!("{k}-1"));
+        let one_s = one.to_string_lossy().into_owned();
+        ok(&one_rank(&args(scene, sets, &one_s)), scene);
+        for ranks in [2, 3, 4] {
+            let many = fresh_dir("mpi-sph", &format!("{k}-{ranks}"));
+            let many_s = many.to_string_lossy().into_owned();
+            let out = mpirun(ranks, &args(scene, sets, &many_s));
+            ok(&out, &format!("{scene} on {ranks} ranks"));
+            assert_same_files(&one, &many, &format!("{scene} {sets:?} on {ranks} ranks"));
+            let _ = std::fs::remove_dir_all(&many);
+        }
+        let _ = std::fs::remove_dir_all(&one);
+    }
+}
+
+/// An SPH step that fails on one rank of three ends the run on every
+/// rank, its error (the one-rank error) reported once, with the rank.
+#[test]
+fn an_sph_failure_on_one_rank_is_reported_once() {
+    let sets = [
+        "initial.resolution=16",
+        "initial.rho=1000.0",
+        "physics.viscosity.law={ name = \"monaghan\", beta = 1e300 }",
+    ];
+    let (d1, d3) = (fresh_dir("mpi", "fail-1"), fresh_dir("mpi", "fail-3"));
+    let (d1, d3) = (d1.to_string_lossy(), d3.to_string_lossy());
+    let one = one_rank(&args("sedov", &sets, &d1));
+    let out = mpirun(3, &args("sedov", &sets, &d3));
+    assert!(!out.status.success() && !one.status.success());
+    let (e1, e3) = (
+        String::from_utf8_lossy(&one.stderr),
+        String::from_utf8_lossy(&out.stderr),
     );
+    let unstable = |e: &str| {
+        e.lines()
+            .find_map(|l| l.find("unstable at step").map(|k| l[k..].to_string()))
+            .map(|m| {
+                m.split(" (last good state")
+                    .next()
+                    .unwrap_or("")
+                    .to_string()
+            })
+            .unwrap_or_default()
+    };
+    assert!(!unstable(&e1).is_empty(), "{e1}");
+    assert_eq!(unstable(&e3), unstable(&e1), "{e3}");
+    assert_eq!(e3.matches("unstable at step").count(), 1, "{e3}");
 }
 
 /// The processes whose parent is `pid` (Linux /proc).
@@ -247,15 +268,22 @@ fn children(pid: u32) -> Vec<u32> {
 #[cfg(target_os = "linux")]
 #[test]
 fn a_killed_rank_ends_the_run_instead_of_hanging() {
+    killed_rank_ends("sedov-mesh", &["initial.resolution=256", "t_end=1.0"]);
+    killed_rank_ends("sedov", &["initial.resolution=64", "t_end=1.0"]);
+}
+
+/// A run of `scene` on 2 ranks whose rank 1 is killed once it runs ends
+/// with mpirun's report of the kill, not a hang.
+fn killed_rank_ends(scene: &str, sets: &[&str]) {
     use std::time::{Duration, Instant};
-    let dir = fresh_dir("mpi", "killed");
+    let dir = fresh_dir("mpi", &format!("killed-{scene}"));
     let dir_s = dir.to_string_lossy().into_owned();
     let mut job = Command::new("mpirun")
         .args(["--allow-run-as-root", "--oversubscribe", "-np", "2"])
         .args(["-x", "RAYON_NUM_THREADS=1"])
         .arg(env!("CARGO_BIN_EXE_hydrokit-e2e"))
-        .args(["run", "sedov-mesh", "--quiet", "--out", &dir_s])
-        .args(["--set", "initial.resolution=256", "--set", "t_end=1.0"])
+        .args(["run", scene, "--quiet", "--out", &dir_s])
+        .args(sets.iter().flat_map(|s| ["--set", s]))
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .start()

@@ -27,10 +27,16 @@
 //! rank 0, and rank 0 reports it once, naming the rank. A rank that dies is
 //! reported by `mpirun`, which ends the job.
 //!
-//! Not distributed yet: SPH scenes, scalar advection and diffusion (whose
-//! implicit solve would need a distributed linear solver); they are refused
-//! on more than one rank with an error naming the method.
+//! SPH scenes go to [`hydrokit::sph_run::lead`] and
+//! [`hydrokit::sph_run::serve`] over [`MpiTransport`] (the same scheme:
+//! rank 0 drives and gathers; see there).
+//!
+//! Not distributed yet: scalar advection and diffusion (whose implicit
+//! solve would need a distributed linear solver), and SPH with block
+//! timesteps, SPHENIX or pressure–energy; they are refused on more than
+//! one rank with an error naming what.
 
+use crate::transport::MpiTransport;
 use hydrokit::mesh_run::{euler_fallback, euler_scheme, EulerRun};
 use hydrokit::run::{RunError, RunOptions, RunReport};
 use hydrokit::scene::{Initial, Method, Scene};
@@ -600,24 +606,38 @@ fn part<const D: usize>(
     })
 }
 
-/// Refuses what is not distributed yet, naming it.
+/// Refuses what is not distributed yet, naming it (SPH's own refusals are
+/// [`hydrokit::sph_run::lead`]'s).
 fn check_distributable(scene: &Scene, ranks: usize) -> Result<(), SimError> {
-    let euler = scene.method == Method::Mesh
-        && !matches!(
+    let mesh_scalar = scene.method == Method::Mesh
+        && matches!(
             scene.initial,
             Initial::Advection { .. } | Initial::HeatDiffusion { .. }
         );
-    if euler {
+    if !mesh_scalar {
         return Ok(());
     }
-    let what = match scene.method {
-        Method::Sph => "SPH",
-        Method::Mesh => "scalar advection and diffusion on the mesh",
-    };
     Err(SimError::Build(format!(
-        "scene {:?}: {what} runs on one rank only; started on {ranks} ranks (only the mesh's Euler equations are distributed: run it without mpirun, or with -np 1)",
+        "scene {:?}: scalar advection and diffusion on the mesh run on one rank only; started on {ranks} ranks (run it without mpirun, or with -np 1)",
         scene.name
     )))
+}
+
+/// The first word of an SPH scene's set-up message (a mesh's is its
+/// dimension).
+const SPH_SETUP: u64 = 100;
+
+/// Rank 0's pipeline for an SPH scene on all ranks: the other ranks learn
+/// the scene, then [`hydrokit::sph_run::lead`] and
+/// [`hydrokit::sph_run::serve`] run it over [`MpiTransport`].
+fn build_sph(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
+    let text = toml::to_string(scene).map_err(|e| SimError::Build(e.to_string()))?;
+    let mut msg = Vec::new();
+    msg.extend(1u64.to_le_bytes());
+    msg.extend(SPH_SETUP.to_le_bytes());
+    msg.extend(text.into_bytes());
+    broadcast_vec(&mut msg);
+    hydrokit::sph_run::lead(scene, Box::new(MpiTransport::new()))
 }
 
 /// Rank 0's pipeline for a scene on all ranks: checks it can be cut, builds
@@ -674,6 +694,9 @@ pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
         // The other ranks wait for the set-up: an empty one ends them.
         broadcast_vec(&mut Vec::<u8>::new());
         return Err(e);
+    }
+    if scene.method == Method::Sph {
+        return build_sph(scene);
     }
     match scene.dimension {
         1 => build_root::<1>(scene, ranks),
@@ -746,6 +769,12 @@ pub fn serve() -> bool {
         .map(|k| u64::from_le_bytes(msg[8 + 8 * k..16 + 8 * k].try_into().unwrap_or([0; 8])))
         .collect();
     let text = String::from_utf8_lossy(&msg[8 + 8 * head_len..]).into_owned();
+    if head.first() == Some(&SPH_SETUP) {
+        return match toml::from_str::<Scene>(&text) {
+            Ok(scene) => hydrokit::sph_run::serve(&scene, Box::new(MpiTransport::new())),
+            Err(_) => false,
+        };
+    }
     match head[0] {
         1 => serve_block::<1>(&head, &text, rank, ranks),
         2 => serve_block::<2>(&head, &text, rank, ranks),

@@ -47,6 +47,10 @@ pub enum SimError {
         /// Its message.
         message: String,
     },
+    /// This rank of a distributed run stopped because another rank failed
+    /// in the same collective step (that rank reports the error).
+    #[error("stopped with the other ranks: {0}")]
+    Elsewhere(String),
     /// The next stable timestep is below the floor (`numerics.dt_min`, by
     /// default 1e-12 of the end time) or too small to advance the time at
     /// all; names the particle or cell whose criterion forces it.

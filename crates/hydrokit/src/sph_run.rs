@@ -93,6 +93,10 @@ use hydrokit_viscosity::{AnySwitch, ConfiguredViscosity, Sphenix, SphenixParams,
 use nalgebra::SVector;
 use rayon::prelude::*;
 
+#[path = "sph_spread.rs"]
+mod spread;
+pub use spread::{lead, serve};
+
 /// Builds the SPH pipeline of a scene.
 pub fn build(scene: &Scene) -> Result<Box<dyn Simulation>, SimError> {
     let kernel = scene.physics.kernel_or_default();
@@ -308,6 +312,9 @@ pub struct SphPipeline<K: Kernel<D>, const D: usize> {
     /// The particle IDs of a file's initial conditions, in scene order
     /// (written as the `id` column).
     file_ids: Option<Vec<u64>>,
+    /// One rank's part of a distributed run ([`lead`], [`serve`]): the
+    /// particles are then this rank's own and its halo copies.
+    spread: Option<Box<spread::Spread<D>>>,
 }
 
 fn physics_error(step: u64, time: f64, e: impl std::fmt::Display) -> SimError {
@@ -323,29 +330,8 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
     /// densities and forces.
     pub fn new(kernel: K, scene: &Scene) -> Result<Self, SimError> {
         let ph = &scene.physics;
-        let sphenix = is_sphenix(scene);
-        let eta = match (ph.eta, &ph.neighbours) {
-            (Some(eta), _) => eta,
-            // `neighbours` names a kernel recommendation: only the built-in
-            // kernels, found by name, have one.
-            (None, Some(n)) => K::NAME
-                .parse::<KernelKind>()
-                .map_err(|e| e.to_string())
-                .and_then(|kind| n.eta(kind, D))
-                .map_err(|why| SimError::Build(format!("physics.neighbours = {n}: {why}")))?,
-            (None, None) if sphenix => sphenix_eta::<K, D>(),
-            (None, None) => K::DEFAULT_ETA,
-        };
-        let formulation = ph.formulation.unwrap_or(if sphenix {
-            Formulation::Energy
-        } else {
-            Formulation::Entropy
-        });
-        let eos = match ph.eos {
-            EosKind::Adiabatic => Eos::adiabatic(ph.gamma),
-            EosKind::Isothermal => Eos::isothermal(ph.sound_speed.unwrap_or(1.0)),
-        }
-        .map_err(|e| SimError::Build(e.to_string()))?;
+        let eta = Self::eta(scene)?;
+        let formulation = Self::formulation(scene);
         let swift_h_per_h = swift_h_per_h::<K, D>();
         let (setup, given, file_ids): (ParticleSetup<D>, _, _) = match &scene.initial {
             Initial::File { .. } => {
@@ -391,47 +377,11 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
                         )
                 )
         });
-        let n = setup.x.len();
         let particles = Particles::new(setup.x, setup.v, setup.m, setup.h, thermal, formulation)
             .map_err(|e| SimError::Build(e.to_string()))?;
-        let viscosity = ph
-            .viscosity
-            .map(|v| v.build(n, gamma))
-            .transpose()
-            .map_err(|e| SimError::Build(e.to_string()))?;
-        let sphenix = sphenix
-            .then(|| Sphenix::new(n, K::SUPPORT, gamma, SphenixParams::default()))
-            .transpose()
-            .map_err(|e| SimError::Build(e.to_string()))?;
-        let adiabatic = ph.eos == EosKind::Adiabatic;
-        let thermal_changes = adiabatic && (formulation.evolves_u() || viscosity.is_some());
         let h_max = particles.h.iter().copied().fold(0.0, f64::max);
         let skin = scene.numerics.skin.unwrap_or(0.3) * K::SUPPORT * h_max;
-        let mut density = DensityConfig::for_kernel::<K, D>(&kernel);
-        density.eta = eta;
-        let mut pipeline = Self {
-            kernel,
-            eos,
-            gamma,
-            density,
-            viscosity,
-            sphenix,
-            cache: GridCache::new(skin).map_err(|e| SimError::Build(e.to_string()))?,
-            cfl: scene.numerics.cfl.unwrap_or(0.3),
-            thermal_changes,
-            particles,
-            ids: (0..n).collect(),
-            simbox: setup.simbox,
-            initial: scene.initial.clone(),
-            t: 0.0,
-            steps: 0,
-            counts: Counts::default(),
-            kick_v: Kick::default(),
-            kick_thermal: Kick::default(),
-            block: scene.numerics.block_timesteps.then(Block::default),
-            saved: None,
-            file_ids: None,
-        };
+        let mut pipeline = Self::with_particles(kernel, scene, particles, setup.simbox, skin)?;
         pipeline.evaluate(0.0)?;
         if let Some(t) = convert {
             // The file's variable to the formulation's with the SPH density
@@ -457,6 +407,88 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         pipeline.file_ids = file_ids;
         pipeline.adopt_cell_order();
         Ok(pipeline)
+    }
+
+    /// The scene's η (h = η (m/ρ)^(1/D)).
+    fn eta(scene: &Scene) -> Result<f64, SimError> {
+        let ph = &scene.physics;
+        Ok(match (ph.eta, &ph.neighbours) {
+            (Some(eta), _) => eta,
+            // `neighbours` names a kernel recommendation: only the built-in
+            // kernels, found by name, have one.
+            (None, Some(n)) => K::NAME
+                .parse::<KernelKind>()
+                .map_err(|e| e.to_string())
+                .and_then(|kind| n.eta(kind, D))
+                .map_err(|why| SimError::Build(format!("physics.neighbours = {n}: {why}")))?,
+            (None, None) if is_sphenix(scene) => sphenix_eta::<K, D>(),
+            (None, None) => K::DEFAULT_ETA,
+        })
+    }
+
+    /// The scene's formulation (SPHENIX evolves u; entropy otherwise).
+    fn formulation(scene: &Scene) -> Formulation {
+        scene.physics.formulation.unwrap_or(if is_sphenix(scene) {
+            Formulation::Energy
+        } else {
+            Formulation::Entropy
+        })
+    }
+
+    /// The stages of `scene` around `particles` in `simbox`, with a grid
+    /// skin of `skin`; nothing evaluated yet.
+    fn with_particles(
+        kernel: K,
+        scene: &Scene,
+        particles: Particles<D>,
+        simbox: SimBox<D>,
+        skin: f64,
+    ) -> Result<Self, SimError> {
+        let ph = &scene.physics;
+        let (gamma, formulation) = (ph.gamma, Self::formulation(scene));
+        let eos = match ph.eos {
+            EosKind::Adiabatic => Eos::adiabatic(ph.gamma),
+            EosKind::Isothermal => Eos::isothermal(ph.sound_speed.unwrap_or(1.0)),
+        }
+        .map_err(|e| SimError::Build(e.to_string()))?;
+        let n = particles.len();
+        let viscosity = ph
+            .viscosity
+            .map(|v| v.build(n, gamma))
+            .transpose()
+            .map_err(|e| SimError::Build(e.to_string()))?;
+        let sphenix = is_sphenix(scene)
+            .then(|| Sphenix::new(n, K::SUPPORT, gamma, SphenixParams::default()))
+            .transpose()
+            .map_err(|e| SimError::Build(e.to_string()))?;
+        let adiabatic = ph.eos == EosKind::Adiabatic;
+        let thermal_changes = adiabatic && (formulation.evolves_u() || viscosity.is_some());
+        let mut density = DensityConfig::for_kernel::<K, D>(&kernel);
+        density.eta = Self::eta(scene)?;
+        Ok(Self {
+            kernel,
+            eos,
+            gamma,
+            density,
+            viscosity,
+            sphenix,
+            cache: GridCache::new(skin).map_err(|e| SimError::Build(e.to_string()))?,
+            cfl: scene.numerics.cfl.unwrap_or(0.3),
+            thermal_changes,
+            particles,
+            ids: (0..n).collect(),
+            simbox,
+            initial: scene.initial.clone(),
+            t: 0.0,
+            steps: 0,
+            counts: Counts::default(),
+            kick_v: Kick::default(),
+            kick_thermal: Kick::default(),
+            block: scene.numerics.block_timesteps.then(Block::default),
+            saved: None,
+            file_ids: None,
+            spread: None,
+        })
     }
 
     /// After a grid build: renumbers the particles (and every per-particle
@@ -534,6 +566,10 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         time: f64,
         dt: f64,
     ) -> Result<(), SimError> {
+        if self.spread.is_some() {
+            // Global steps only (block timesteps are refused on ranks).
+            return self.evaluate_spread(time);
+        }
         let step = self.steps;
         let (k, b, p, d, c) = (
             &self.kernel,
@@ -554,23 +590,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             self.density.first_pass = 2 * report.converged_at_start >= self.particles.len();
         }
         self.counts.density += 1;
-        if let Some(v) = &mut self.viscosity {
-            if let AnySwitch::Balsara(_) = v.viscosity.switch {
-                // The limiter needs c_i: evaluate the EoS first.
-                let (p, eos) = (&mut self.particles, &self.eos);
-                let formulation = p.formulation;
-                p.p.par_iter_mut()
-                    .zip(p.c.par_iter_mut())
-                    .zip(p.rho.par_iter().zip(p.thermal.par_iter()))
-                    .with_min_len(1024)
-                    .for_each(|((pi, ci), (&rho, &thermal))| {
-                        *pi = eos.pressure(formulation, rho, thermal);
-                        *ci = eos.sound_speed(rho, *pi);
-                    });
-                v.viscosity.switch.update(p);
-                self.counts.switch += 1;
-            }
-        }
+        self.update_balsara();
         if let Some(s) = &mut self.sphenix {
             // P and c for the Balsara factors and the gather pass.
             let (p, eos) = (&mut self.particles, &self.eos);
@@ -636,6 +656,27 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             self.counts.energy_equation += 1;
         }
         Ok(())
+    }
+
+    /// The Balsara limiter's factors from the density pass just made (P
+    /// and c first: the limiter needs c_i); nothing for other switches.
+    fn update_balsara(&mut self) {
+        if let Some(v) = &mut self.viscosity {
+            if let AnySwitch::Balsara(_) = v.viscosity.switch {
+                let (p, eos) = (&mut self.particles, &self.eos);
+                let formulation = p.formulation;
+                p.p.par_iter_mut()
+                    .zip(p.c.par_iter_mut())
+                    .zip(p.rho.par_iter().zip(p.thermal.par_iter()))
+                    .with_min_len(1024)
+                    .for_each(|((pi, ci), (&rho, &thermal))| {
+                        *pi = eos.pressure(formulation, rho, thermal);
+                        *ci = eos.sound_speed(rho, *pi);
+                    });
+                v.viscosity.switch.update(p);
+                self.counts.switch += 1;
+            }
+        }
     }
 
     /// Particle i's step: the Courant condition C h_i / v_sig,i with
@@ -922,6 +963,9 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         let mut saved = self.saved.take().unwrap_or_else(|| self.particles.clone());
         saved.clone_from(&self.particles);
         let first_pass = self.density.first_pass;
+        if self.spread.is_some() {
+            return self.step_spread(dt, saved, first_pass);
+        }
         let stepped = if self.block.is_some() {
             self.block_step(dt)
         } else {
@@ -948,6 +992,35 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             }
             Err(e) => {
                 self.particles = saved;
+                self.density.first_pass = first_pass;
+                Err(e)
+            }
+        }
+    }
+
+    /// [`Self::step_on_pool`] on one rank of a distributed run: every
+    /// rank's particles checked, renumbered together; a failure puts this
+    /// rank's particles back as they were before the step.
+    fn step_spread(
+        &mut self,
+        dt: f64,
+        saved: Particles<D>,
+        first_pass: bool,
+    ) -> Result<(), SimError> {
+        self.keep_spread();
+        // The check is collective: a rank whose step failed joins it too.
+        let stepped = self.kdk(dt);
+        let checked = self.check_spread(stepped.is_err());
+        let result = stepped.and(checked);
+        match result {
+            Ok(()) => {
+                self.saved = Some(saved);
+                self.t += dt;
+                self.steps += 1;
+                self.renumber_spread()
+            }
+            Err(e) => {
+                self.restore_spread();
                 self.density.first_pass = first_pass;
                 Err(e)
             }
@@ -1045,6 +1118,9 @@ impl<K: Kernel<D>, const D: usize> Simulation for SphPipeline<K, D> {
     /// step any particle may take, capped so the hierarchy starts a big
     /// step at most 3 bins deep.
     fn dt(&mut self) -> Result<f64, SimError> {
+        if self.spread.is_some() {
+            return self.dt_spread();
+        }
         // The smallest and largest criterion in parallel (min and max do
         // not depend on the order); an invalid one is reported by the
         // first particle that has it.

@@ -76,7 +76,7 @@ pub use glass::{
     density_noise, glass_tile_side, relax_glass, tile_glass, unit_glass, GlassConfig, GlassReport,
     SplitMix, GLASS_TILE_MAX_PARTICLES, GLASS_TILE_MIN_SIDE,
 };
-pub use local::{on_local_ranks, LocalTransport};
+pub use local::{local_transports, on_local_ranks, LocalTransport};
 pub use particles::Particles;
 pub use ranks::{Held, Ranks, SingleRank};
 

@@ -58,6 +58,24 @@ impl Transport for LocalTransport {
     }
 }
 
+/// The `ranks` ends of one set of shared mailboxes, rank 0 first, for
+/// threads the caller starts: every rank's collective steps must be made
+/// from threads running at the same time.
+pub fn local_transports(ranks: usize) -> Vec<LocalTransport> {
+    let ranks = ranks.max(1);
+    let shared = Arc::new(Mailboxes {
+        slots: Mutex::new(vec![Vec::new(); ranks * ranks]),
+        barrier: Barrier::new(ranks),
+    });
+    (0..ranks)
+        .map(|rank| LocalTransport {
+            rank,
+            ranks,
+            shared: Arc::clone(&shared),
+        })
+        .collect()
+}
+
 /// Runs `f(rank, transport)` on `ranks` threads at once, each inside a
 /// rayon pool of `threads` threads of its own (as each MPI rank has its
 /// pool), and returns the results in rank order. A rank that panics
@@ -71,12 +89,8 @@ pub fn on_local_ranks<T: Send>(
     threads: usize,
     f: impl Fn(usize, &mut LocalTransport) -> T + Sync,
 ) -> Result<Vec<T>, SphError> {
-    let ranks = ranks.max(1);
-    let shared = Arc::new(Mailboxes {
-        slots: Mutex::new(vec![Vec::new(); ranks * ranks]),
-        barrier: Barrier::new(ranks),
-    });
-    let pools = (0..ranks)
+    let transports = local_transports(ranks);
+    let pools = (0..transports.len())
         .map(|_| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads.max(1))
@@ -88,20 +102,8 @@ pub fn on_local_ranks<T: Send>(
     std::thread::scope(|s| {
         let jobs: Vec<_> = pools
             .iter()
-            .enumerate()
-            .map(|(rank, pool)| {
-                let shared = Arc::clone(&shared);
-                s.spawn(move || {
-                    pool.install(|| {
-                        let mut t = LocalTransport {
-                            rank,
-                            ranks,
-                            shared,
-                        };
-                        f(rank, &mut t)
-                    })
-                })
-            })
+            .zip(transports)
+            .map(|(pool, mut t)| s.spawn(move || pool.install(|| f(t.rank, &mut t))))
             .collect();
         jobs.into_iter()
             .map(|j| {

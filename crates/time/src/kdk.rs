@@ -79,6 +79,14 @@ impl<T: Phase> Kick<T> {
         &self.half
     }
 
+    /// A kick between its opening and closing half-kicks with the
+    /// half-kicked values `half` (the [`Kick::half`] of elements that
+    /// moved between the two, as the particles of one rank of a
+    /// distributed run do).
+    pub fn from_half(half: Vec<T>) -> Self {
+        Self { half }
+    }
+
     /// Opening half-kick without a drift (a thermal variable):
     /// y^(n+½) = y^n + ½Δt ẏ^n is kept, and `y` becomes the prediction of
     /// the step's end y^(n+½) + ½Δt ẏ^n, at which the rates of the end are
