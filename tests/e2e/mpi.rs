@@ -108,12 +108,17 @@ fn args<'a>(scene: &'a str, sets: &'a [&'a str], out: &'a str) -> Vec<&'a str> {
 
 #[test]
 fn two_three_and_four_ranks_write_the_one_rank_files() {
-    for (k, (scene, sets)) in CASES.iter().enumerate() {
-        let one = fresh_dir("mpi", &format!("{k}-1"));
+    same_files_on_ranks("mpi", CASES);
+}
+
+/// Each case on 1 rank, then on 2, 3 and 4: the same files.
+fn same_files_on_ranks(tag: &str, cases: &[(&str, &[&str])]) {
+    for (k, (scene, sets)) in cases.iter().enumerate() {
+        let one = fresh_dir(tag, &format!("{k}-1"));
         let one_s = one.to_string_lossy().into_owned();
         ok(&one_rank(&args(scene, sets, &one_s)), scene);
         for ranks in [2, 3, 4] {
-            let many = fresh_dir("mpi", &format!("{k}-{ranks}"));
+            let many = fresh_dir(tag, &format!("{k}-{ranks}"));
             let many_s = many.to_string_lossy().into_owned();
             let out = mpirun(ranks, &args(scene, sets, &many_s));
             ok(&out, &format!("{scene} on {ranks} ranks"));
@@ -191,20 +196,7 @@ fn sph_on_two_three_and_four_ranks_writes_the_one_rank_files() {
         ("sedov-3d", &["initial.resolution=12", "t_end=0.004"]),
         ("kelvin-helmholtz", &["initial.resolution=32", "t_end=0.04"]),
     ];
-    for (k, (scene, sets)) in cases.iter().enumerate() {
-        let one = fresh_dir("mpi-sph", &format!("{k}-1"));
-        let one_s = one.to_string_lossy().into_owned();
-        ok(&one_rank(&args(scene, sets, &one_s)), scene);
-        for ranks in [2, 3, 4] {
-            let many = fresh_dir("mpi-sph", &format!("{k}-{ranks}"));
-            let many_s = many.to_string_lossy().into_owned();
-            let out = mpirun(ranks, &args(scene, sets, &many_s));
-            ok(&out, &format!("{scene} on {ranks} ranks"));
-            assert_same_files(&one, &many, &format!("{scene} {sets:?} on {ranks} ranks"));
-            let _ = std::fs::remove_dir_all(&many);
-        }
-        let _ = std::fs::remove_dir_all(&one);
-    }
+    same_files_on_ranks("mpi-sph", cases);
 }
 
 /// An SPH step that fails on one rank of three ends the run on every

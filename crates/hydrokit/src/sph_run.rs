@@ -591,18 +591,12 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         }
         self.counts.density += 1;
         self.update_balsara();
-        if let Some(s) = &mut self.sphenix {
+        if self.sphenix.is_some() {
             // P and c for the Balsara factors and the gather pass.
-            let (p, eos) = (&mut self.particles, &self.eos);
-            let formulation = p.formulation;
-            p.p.par_iter_mut()
-                .zip(p.c.par_iter_mut())
-                .zip(p.rho.par_iter().zip(p.thermal.par_iter()))
-                .with_min_len(1024)
-                .for_each(|((pi, ci), (&rho, &thermal))| {
-                    *pi = eos.pressure(formulation, rho, thermal);
-                    *ci = eos.sound_speed(rho, *pi);
-                });
+            self.update_eos();
+        }
+        if let Some(s) = &mut self.sphenix {
+            let p = &mut self.particles;
             s.update_balsara(p);
             let sums =
                 gather_neighbours(&self.kernel, &self.simbox, p, &s.gather(), &mut self.cache)
@@ -661,21 +655,43 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
     /// The Balsara limiter's factors from the density pass just made (P
     /// and c first: the limiter needs c_i); nothing for other switches.
     fn update_balsara(&mut self) {
-        if let Some(v) = &mut self.viscosity {
-            if let AnySwitch::Balsara(_) = v.viscosity.switch {
-                let (p, eos) = (&mut self.particles, &self.eos);
-                let formulation = p.formulation;
-                p.p.par_iter_mut()
-                    .zip(p.c.par_iter_mut())
-                    .zip(p.rho.par_iter().zip(p.thermal.par_iter()))
-                    .with_min_len(1024)
-                    .for_each(|((pi, ci), (&rho, &thermal))| {
-                        *pi = eos.pressure(formulation, rho, thermal);
-                        *ci = eos.sound_speed(rho, *pi);
-                    });
-                v.viscosity.switch.update(p);
-                self.counts.switch += 1;
+        let balsara = self
+            .viscosity
+            .as_ref()
+            .is_some_and(|v| matches!(v.viscosity.switch, AnySwitch::Balsara(_)));
+        if balsara {
+            self.update_eos();
+            if let Some(v) = &mut self.viscosity {
+                v.viscosity.switch.update(&self.particles);
             }
+            self.counts.switch += 1;
+        }
+    }
+
+    /// P and c of every particle from its ρ and thermal variable.
+    fn update_eos(&mut self) {
+        let (p, eos) = (&mut self.particles, &self.eos);
+        let formulation = p.formulation;
+        p.p.par_iter_mut()
+            .zip(p.c.par_iter_mut())
+            .zip(p.rho.par_iter().zip(p.thermal.par_iter()))
+            .with_min_len(1024)
+            .for_each(|((pi, ci), (&rho, &thermal))| {
+                *pi = eos.pressure(formulation, rho, thermal);
+                *ci = eos.sound_speed(rho, *pi);
+            });
+    }
+
+    /// The error of particle `index` (by number) whose `quantity` is not
+    /// physical ([`Self::check_one`]).
+    fn unstable(&self, (index, quantity, value): (usize, &'static str, f64)) -> SimError {
+        SimError::Unstable {
+            step: self.steps,
+            time: self.t,
+            element: "particle",
+            index: self.id(index),
+            quantity,
+            value,
         }
     }
 
@@ -971,17 +987,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         } else {
             self.kdk(dt)
         };
-        let result = stepped.and_then(|()| {
-            self.check()
-                .map_err(|(index, quantity, value)| SimError::Unstable {
-                    step: self.steps,
-                    time: self.t,
-                    element: "particle",
-                    index: self.id(index),
-                    quantity,
-                    value,
-                })
-        });
+        let result = stepped.and_then(|()| self.check().map_err(|e| self.unstable(e)));
         match result {
             Ok(()) => {
                 self.saved = Some(saved);

@@ -156,6 +156,21 @@ const fn record_words(d: usize) -> usize {
     1 + 3 * d + 11 + 1 + 3 + d + 1
 }
 
+/// The scalar fields of a record, in its order (after x, v and dv/dt).
+const SCALARS: [&str; 11] = [
+    "m",
+    "h",
+    "rho",
+    "thermal",
+    "p",
+    "c",
+    "f",
+    "dthermal_dt",
+    "div_v",
+    "curl_v",
+    "v_sig",
+];
+
 /// Words of a scatter's header before the records.
 const HEAD: usize = 10;
 
@@ -413,15 +428,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         match first {
             _ if worst == u64::MAX => Ok(()),
             Some(k) if mine == worst => {
-                let (index, quantity, value) = self.check_one(k).expect_err("failed above");
-                Err(SimError::Unstable {
-                    step: self.steps,
-                    time: self.t,
-                    element: "particle",
-                    index: self.id(index),
-                    quantity,
-                    value,
-                })
+                Err(self.unstable(self.check_one(k).expect_err("failed above")))
             }
             _ => Err(SimError::Elsewhere("an unphysical particle".into())),
         }
@@ -557,20 +564,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         st.put_array("x", vector(0));
         st.put_array("v", vector(D));
         st.put_array("dvdt", vector(2 * D));
-        let names = [
-            "m",
-            "h",
-            "rho",
-            "thermal",
-            "p",
-            "c",
-            "f",
-            "dthermal_dt",
-            "div_v",
-            "curl_v",
-            "v_sig",
-        ];
-        for (k, name) in names.iter().enumerate() {
+        for (k, name) in SCALARS.iter().enumerate() {
             st.put_array(name, cols[3 * D + k].clone());
         }
         st.put_array("ids", cols[3 * D + 11].clone());
@@ -721,20 +715,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
         let x = array("x", n * D)?;
         let v = array("v", n * D)?;
         let dvdt = array("dvdt", n * D)?;
-        let names = [
-            "m",
-            "h",
-            "rho",
-            "thermal",
-            "p",
-            "c",
-            "f",
-            "dthermal_dt",
-            "div_v",
-            "curl_v",
-            "v_sig",
-        ];
-        let scalars = names
+        let scalars = SCALARS
             .iter()
             .map(|k| array(k, n))
             .collect::<Result<Vec<_>, _>>()?;
