@@ -1026,7 +1026,7 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
                 self.renumber_spread()
             }
             Err(e) => {
-                self.restore_spread();
+                self.restore_spread(saved);
                 self.density.first_pass = first_pass;
                 Err(e)
             }

@@ -69,8 +69,9 @@ pub(super) struct Spread<const D: usize> {
     /// last ∇·v.
     present: [bool; 3],
     viscosity: Option<ViscosityConfig>,
-    /// Before a step: the held particles' order and halo marks, the
-    /// particles, ids and switch, put back if the step fails.
+    /// Before a step: the held particles' order and halo marks, ids and
+    /// switch, put back if the step fails (with the step's saved copy of
+    /// the particles).
     good: Option<Good<D>>,
     /// A step failed: the domain no longer fits the particles.
     broken: bool,
@@ -81,7 +82,6 @@ struct Good<const D: usize> {
     halo: Vec<bool>,
     ids: Vec<usize>,
     switch: Option<ConfiguredViscosity>,
-    particles: Particles<D>,
 }
 
 /// The transport of a part.
@@ -441,16 +441,15 @@ impl<K: Kernel<D>, const D: usize> SphPipeline<K, D> {
             halo: self.spread().domain.halo.clone(),
             ids: self.ids.clone(),
             switch: self.viscosity.clone(),
-            particles: self.particles.clone(),
         };
         self.spread().good = Some(good);
     }
 
-    /// After a failed step: the particles before it (the domain is left
-    /// unfit for more steps; a gather still finds every particle).
-    pub(super) fn restore_spread(&mut self) {
+    /// After a failed step: the particles before it, `saved` (the domain
+    /// is left unfit for more steps; a gather still finds every particle).
+    pub(super) fn restore_spread(&mut self, saved: Particles<D>) {
         if let Some(g) = self.spread().good.take() {
-            self.particles = g.particles;
+            self.particles = saved;
             self.ids = g.ids;
             self.viscosity = g.switch;
             let s = self.spread();
